@@ -1,0 +1,3 @@
+"""GROW² service: open-world affordance grounding for robot tool use."""
+
+__version__ = "0.1.0"

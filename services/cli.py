@@ -1,0 +1,76 @@
+"""The ``grow2`` command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from pydantic import ValidationError
+
+from services.common.errors import Grow2Error
+
+app = typer.Typer(help="GROW² — open-world affordance grounding for robot tool use.", no_args_is_help=True)
+scene_app = typer.Typer(help="The scene kit: sample and inspect synthetic tabletop scenes.", no_args_is_help=True)
+app.add_typer(scene_app, name="scene")
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code=2)
+
+
+@scene_app.command("sample")
+def scene_sample(
+    task: Annotated[str, typer.Option(help="Task type: pound, cut, lift, sweep, pour, scoop, stir, …")],
+    out: Annotated[Path, typer.Option(help="Output folder (created atomically).")],
+    seed: Annotated[int, typer.Option(help="Random seed; same seed → identical files.")] = 0,
+    occlusion: Annotated[float, typer.Option(help="Fraction of a key object to hide, 0–0.9.")] = 0.0,
+    candidates: Annotated[int | None, typer.Option(help="Number of candidate tools (default 3–5).")] = None,
+    distractors: Annotated[int | None, typer.Option(help="Number of distractors (default 0–2).")] = None,
+    intrinsics: Annotated[str | None, typer.Option(
+        help="Camera intrinsics as JSON or a JSON file: {fx, fy, cx, cy, width, height}.")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace OUT if it exists.")] = False,
+) -> None:
+    """Sample one scene for TASK and write its folder (see docs/scene-format.md)."""
+    from services.common.camera import Intrinsics
+    from services.simulator.io import write_scene
+    from services.simulator.scene import sample_scene
+
+    intr = None
+    if intrinsics is not None:
+        try:
+            text = Path(intrinsics).read_text() if Path(intrinsics).is_file() else intrinsics
+            intr = Intrinsics(**json.loads(text))
+        except (ValueError, TypeError, ValidationError) as exc:
+            _fail(f"invalid intrinsics: {exc}")
+    if out.exists() and not overwrite:
+        _fail(f"{out} already exists (pass --overwrite to replace it)")
+    try:
+        scene = sample_scene(task, seed, occlusion=occlusion, n_candidates=candidates,
+                             n_distractors=distractors, intrinsics=intr)
+        write_scene(scene, out, overwrite=overwrite)
+    except Grow2Error as exc:
+        _fail(str(exc))
+    names = ", ".join(f"{o.category} ({o.role})" for o in scene.objects)
+    typer.echo(f"{out}: \"{scene.instruction}\" — {names}")
+
+
+@scene_app.command("show")
+def scene_show(
+    folder: Annotated[Path, typer.Argument(help="A scene folder written by `grow2 scene sample`.")],
+    out: Annotated[Path | None, typer.Option(help="PNG to write (default FOLDER/overview.png).")] = None,
+) -> None:
+    """Write one PNG: RGB, depth colour map, instance and part overlays with legends."""
+    from services.simulator.show import show_scene
+
+    try:
+        path = show_scene(folder, out)
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        _fail(str(exc))
+    typer.echo(str(path))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

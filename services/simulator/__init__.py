@@ -1,0 +1,1 @@
+"""Scene kit: procedural part-annotated objects, tabletop scenes and their ground truth."""

@@ -1,0 +1,182 @@
+"""Part-labelled triangle meshes and the primitive builders the object library composes.
+
+Object frame: metres, z up; the object rests on the plane z = 0 in its stable pose, with the centre of
+its xy bounding box at the origin. Every face carries a part label (an index into ``part_names``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+import trimesh.creation as tc
+from shapely.geometry import Point, Polygon
+from trimesh.transformations import euler_matrix
+
+from services.common.errors import InvalidInputError
+
+_MIN_FACE_AREA = 1e-12  # m²; faces below this are degenerate and dropped
+
+
+@dataclass
+class PartMesh:
+    """A triangle mesh whose faces are labelled with named parts.
+
+    vertices (V, 3) float64 m, object frame; faces (F, 3) int64; face_part (F,) int64 index into
+    ``part_names``; vertex_colors (V, 3) float64 in [0, 1].
+    """
+
+    category: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_part: np.ndarray
+    part_names: list[str]
+    vertex_colors: np.ndarray
+
+    def to_trimesh(self) -> trimesh.Trimesh:
+        """A trimesh (not processed, so face order and labels are kept) with a ``part`` face attribute."""
+        m = trimesh.Trimesh(self.vertices, self.faces, process=False)
+        m.visual.vertex_colors = np.clip(np.round(self.vertex_colors * 255), 0, 255).astype(np.uint8)
+        m.face_attributes["part"] = self.face_part.astype(np.int32)
+        return m
+
+    @property
+    def extents(self) -> np.ndarray:
+        """(3,) axis-aligned size in the object frame, m."""
+        return self.vertices.max(axis=0) - self.vertices.min(axis=0)
+
+    def face_areas(self) -> np.ndarray:
+        """(F,) face areas in m²."""
+        v = self.vertices[self.faces]
+        return 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+
+    def part_areas(self) -> np.ndarray:
+        """(P,) total area of each part in m²."""
+        return np.bincount(self.face_part, weights=self.face_areas(), minlength=len(self.part_names))
+
+
+def pose(at: Sequence[float] = (0, 0, 0), rpy: Sequence[float] = (0, 0, 0)) -> np.ndarray:
+    """(4, 4) transform: rotation from roll-pitch-yaw (rad, static xyz) then translation ``at`` (m)."""
+    T = euler_matrix(*rpy, axes="sxyz")
+    T[:3, 3] = at
+    return T
+
+
+_AXIS_RPY = {"x": (0.0, np.pi / 2, 0.0), "y": (-np.pi / 2, 0.0, 0.0), "z": (0.0, 0.0, 0.0)}
+
+
+def box(extents: Sequence[float], at: Sequence[float] = (0, 0, 0), rpy: Sequence[float] = (0, 0, 0)):
+    """Axis-aligned box of ``extents`` (m) centred at ``at``, rotated by ``rpy``."""
+    return tc.box(extents=extents, transform=pose(at, rpy))
+
+
+def cylinder(
+    radius: float, length: float, axis: str = "z", at: Sequence[float] = (0, 0, 0), sections: int = 24
+) -> trimesh.Trimesh:
+    """Closed cylinder along ``axis`` ('x', 'y' or 'z'), centred at ``at``."""
+    return tc.cylinder(radius=radius, height=length, sections=sections, transform=pose(at, _AXIS_RPY[axis]))
+
+
+def ellipsoid(
+    radii: Sequence[float], at: Sequence[float] = (0, 0, 0), subdivisions: int = 2
+) -> trimesh.Trimesh:
+    """Ellipsoid with semi-axes ``radii`` (m) centred at ``at``."""
+    m = tc.icosphere(subdivisions=subdivisions, radius=1.0)
+    m.apply_scale(1.0)
+    m.vertices *= np.asarray(radii, dtype=np.float64)
+    m.vertices += np.asarray(at, dtype=np.float64)
+    return m
+
+
+def revolve(
+    profile: Sequence[Sequence[float]], sections: int = 40, at: Sequence[float] = (0, 0, 0),
+    axis: str = "z", scale_xy: Sequence[float] = (1.0, 1.0),
+) -> trimesh.Trimesh:
+    """Surface of revolution of a (radius, z) polyline about +z, then laid along ``axis`` at ``at``.
+
+    ``scale_xy`` squashes the cross-section (before the axis change) into an ellipse.
+    """
+    m = tc.revolve(np.asarray(profile, dtype=np.float64), sections=sections)
+    m.vertices[:, 0] *= scale_xy[0]
+    m.vertices[:, 1] *= scale_xy[1]
+    m.apply_transform(pose(at, _AXIS_RPY[axis]))
+    return m
+
+
+def extrude(
+    outline_xy: Sequence[Sequence[float]], thickness: float, z0: float = 0.0, rpy: Sequence[float] = (0, 0, 0)
+) -> trimesh.Trimesh:
+    """Prism of a simple polygon (xy, m) extruded by ``thickness`` along +z from ``z0``, then rotated."""
+    m = tc.extrude_polygon(Polygon(np.asarray(outline_xy, dtype=np.float64)), thickness)
+    m.apply_translation([0, 0, z0])
+    m.apply_transform(pose((0, 0, 0), rpy))
+    return m
+
+
+def tube(path: Sequence[Sequence[float]], radius: float, sections: int = 10) -> trimesh.Trimesh:
+    """Closed tube of circular cross-section swept along a 3D polyline (m)."""
+    return tc.sweep_polygon(Point(0, 0).buffer(radius, max(2, sections // 4)), np.asarray(path, dtype=float))
+
+
+def torus(
+    major: float, minor: float, at: Sequence[float] = (0, 0, 0), axis: str = "z", sections: int = 32
+) -> trimesh.Trimesh:
+    """Torus of ``major``/``minor`` radii (m) around ``axis``, centred at ``at``."""
+    m = tc.torus(major, minor, major_sections=sections, minor_sections=max(8, sections // 3))
+    m.apply_transform(pose(at, _AXIS_RPY[axis]))
+    return m
+
+
+def arc(center: Sequence[float], radius: float, a0: float, a1: float, plane: str = "xz", n: int = 14):
+    """(n, 3) points on a circular arc from angle a0 to a1 (rad) in ``plane`` around ``center``."""
+    t = np.linspace(a0, a1, n)
+    c, s = radius * np.cos(t), radius * np.sin(t)
+    z = np.zeros_like(t)
+    pts = {"xz": (c, z, s), "yz": (z, c, s), "xy": (c, s, z)}[plane]
+    return np.stack(pts, axis=1) + np.asarray(center, dtype=np.float64)
+
+
+class Builder:
+    """Collects labelled pieces for one object; ``colors`` maps each part name to an RGB in [0, 1]."""
+
+    def __init__(self, category: str, part_names: Sequence[str], colors: dict[str, Sequence[float]]):
+        self.category = category
+        self.part_names = list(part_names)
+        self._index = {n: i for i, n in enumerate(self.part_names)}
+        self.colors = colors
+        self._pieces: list[tuple[int, trimesh.Trimesh]] = []
+
+    def add(self, part: str, mesh: trimesh.Trimesh) -> Builder:
+        """Label every face of ``mesh`` with ``part`` (which must be one of the category's parts)."""
+        if part not in self._index:
+            raise KeyError(f"{self.category}: unknown part {part!r}; parts are {self.part_names}")
+        self._pieces.append((self._index[part], mesh))
+        return self
+
+    def build(self) -> PartMesh:
+        """Concatenate the pieces, drop degenerate faces and move the rest pose onto z = 0."""
+        if not self._pieces:
+            raise InvalidInputError("pieces", f"{self.category}: no geometry")
+        verts, faces, labels, colors = [], [], [], []
+        off = 0
+        for label, m in self._pieces:
+            v = np.asarray(m.vertices, dtype=np.float64)
+            f = np.asarray(m.faces, dtype=np.int64)
+            tri = v[f]
+            area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+            f = f[area > _MIN_FACE_AREA]
+            verts.append(v)
+            faces.append(f + off)
+            labels.append(np.full(len(f), label, dtype=np.int64))
+            colors.append(np.tile(np.asarray(self.colors[self.part_names[label]], dtype=np.float64), (len(v), 1)))
+            off += len(v)
+        V = np.concatenate(verts)
+        F = np.concatenate(faces)
+        lo, hi = V.min(axis=0), V.max(axis=0)
+        V = V - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+        missing = set(range(len(self.part_names))) - set(np.unique(np.concatenate(labels)).tolist())
+        if missing:
+            raise InvalidInputError("parts", f"{self.category}: parts without faces: {sorted(missing)}")
+        return PartMesh(self.category, V, F, np.concatenate(labels), self.part_names, np.concatenate(colors))

@@ -12,7 +12,9 @@ from pydantic import ValidationError
 from services.common.errors import Grow2Error
 
 app = typer.Typer(help="GROW² — open-world affordance grounding for robot tool use.", no_args_is_help=True)
-scene_app = typer.Typer(help="The scene kit: sample and inspect synthetic tabletop scenes.", no_args_is_help=True)
+scene_app = typer.Typer(
+    help="The scene kit: sample and inspect synthetic tabletop scenes.", no_args_is_help=True
+)
 app.add_typer(scene_app, name="scene")
 
 
@@ -29,8 +31,10 @@ def scene_sample(
     occlusion: Annotated[float, typer.Option(help="Fraction of a key object to hide, 0–0.9.")] = 0.0,
     candidates: Annotated[int | None, typer.Option(help="Number of candidate tools (default 3–5).")] = None,
     distractors: Annotated[int | None, typer.Option(help="Number of distractors (default 0–2).")] = None,
-    intrinsics: Annotated[str | None, typer.Option(
-        help="Camera intrinsics as JSON or a JSON file: {fx, fy, cx, cy, width, height}.")] = None,
+    intrinsics: Annotated[
+        str | None,
+        typer.Option(help="Camera intrinsics as JSON or a JSON file: {fx, fy, cx, cy, width, height}."),
+    ] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace OUT if it exists.")] = False,
 ) -> None:
     """Sample one scene for TASK and write its folder (see docs/scene-format.md)."""
@@ -48,13 +52,19 @@ def scene_sample(
     if out.exists() and not overwrite:
         _fail(f"{out} already exists (pass --overwrite to replace it)")
     try:
-        scene = sample_scene(task, seed, occlusion=occlusion, n_candidates=candidates,
-                             n_distractors=distractors, intrinsics=intr)
+        scene = sample_scene(
+            task,
+            seed,
+            occlusion=occlusion,
+            n_candidates=candidates,
+            n_distractors=distractors,
+            intrinsics=intr,
+        )
         write_scene(scene, out, overwrite=overwrite)
     except Grow2Error as exc:
         _fail(str(exc))
     names = ", ".join(f"{o.category} ({o.role})" for o in scene.objects)
-    typer.echo(f"{out}: \"{scene.instruction}\" — {names}")
+    typer.echo(f'{out}: "{scene.instruction}" — {names}')
 
 
 @scene_app.command("show")

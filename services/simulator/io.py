@@ -39,16 +39,20 @@ FORMAT_VERSION = 1
 
 def write_part_mesh(mesh: PartMesh, path: Path) -> None:
     """Binary PLY with vertex colours and a per-face ``part`` index (see module docstring)."""
-    v = np.empty(len(mesh.vertices), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"),
-                                            ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+    v = np.empty(
+        len(mesh.vertices),
+        dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")],
+    )
     v["x"], v["y"], v["z"] = mesh.vertices.T.astype(np.float32)
     rgb = np.clip(np.round(mesh.vertex_colors * 255), 0, 255).astype(np.uint8)
     v["red"], v["green"], v["blue"] = rgb.T
     f = np.empty(len(mesh.faces), dtype=[("vertex_indices", "i4", (3,)), ("part", "u1")])
     f["vertex_indices"] = mesh.faces.astype(np.int32)
     f["part"] = mesh.face_part.astype(np.uint8)
-    ply = PlyData([PlyElement.describe(v, "vertex"), PlyElement.describe(f, "face")],
-                  comments=[f"category: {mesh.category}", "parts: " + ",".join(mesh.part_names)])
+    ply = PlyData(
+        [PlyElement.describe(v, "vertex"), PlyElement.describe(f, "face")],
+        comments=[f"category: {mesh.category}", "parts: " + ",".join(mesh.part_names)],
+    )
     ply.write(str(path))
 
 
@@ -60,8 +64,9 @@ def read_part_mesh(path: str | Path) -> PartMesh:
     verts = np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float64)
     colors = np.stack([v["red"], v["green"], v["blue"]], axis=1).astype(np.float64) / 255.0
     faces = np.stack(f["vertex_indices"]).astype(np.int64)
-    return PartMesh(meta.get("category", ""), verts, faces, f["part"].astype(np.int64),
-                    meta["parts"].split(","), colors)
+    return PartMesh(
+        meta.get("category", ""), verts, faces, f["part"].astype(np.int64), meta["parts"].split(","), colors
+    )
 
 
 def _dump(obj: object, path: Path) -> None:
@@ -77,25 +82,36 @@ def scene_record(scene: Scene) -> dict:
         cat = get_category(o.category)
         areas = o.mesh.part_areas()
         vol = float(abs(o.mesh.to_trimesh().volume)) if o.mesh.to_trimesh().is_volume else None
-        objects.append({
-            "instance_id": o.instance_id,
-            "name": o.category,
-            "category": o.category,
-            "role": o.role,
-            "seed": o.seed,
-            "T_world_object": np.round(o.T_world_object, 9).tolist(),
-            "mesh": f"meshes/{o.instance_id:02d}_{o.category.replace(' ', '_')}.ply",
-            "extents": np.round(o.mesh.extents, 6).tolist(),
-            "parts": [
-                {"name": n, "part_id": pid, "local_index": i, "area": round(float(areas[i]), 8),
-                 "faces": int((o.mesh.face_part == i).sum()), "hints": cat.parts[i].hints()}
-                for i, (n, pid) in enumerate(zip(o.mesh.part_names, o.part_ids, strict=True))
-            ],
-            "physical": {"material": cat.material, "density": cat.density,
-                         "mass": round(vol * cat.density, 5) if vol else None},
-            "visible_fraction": round(o.visible_fraction, 6),
-            "visible_pixels": o.visible_pixels,
-        })
+        objects.append(
+            {
+                "instance_id": o.instance_id,
+                "name": o.category,
+                "category": o.category,
+                "role": o.role,
+                "seed": o.seed,
+                "T_world_object": np.round(o.T_world_object, 9).tolist(),
+                "mesh": f"meshes/{o.instance_id:02d}_{o.category.replace(' ', '_')}.ply",
+                "extents": np.round(o.mesh.extents, 6).tolist(),
+                "parts": [
+                    {
+                        "name": n,
+                        "part_id": pid,
+                        "local_index": i,
+                        "area": round(float(areas[i]), 8),
+                        "faces": int((o.mesh.face_part == i).sum()),
+                        "hints": cat.parts[i].hints(),
+                    }
+                    for i, (n, pid) in enumerate(zip(o.mesh.part_names, o.part_ids, strict=True))
+                ],
+                "physical": {
+                    "material": cat.material,
+                    "density": cat.density,
+                    "mass": round(vol * cat.density, 5) if vol else None,
+                },
+                "visible_fraction": round(o.visible_fraction, 6),
+                "visible_pixels": o.visible_pixels,
+            }
+        )
     tgt = scene.target
     return {
         "format_version": FORMAT_VERSION,
@@ -105,16 +121,28 @@ def scene_record(scene: Scene) -> dict:
         "instruction_template": scene.template_index,
         "held_out_paraphrase": scene.held_out_paraphrase,
         "objects": objects,
-        "target": {"object_id": tgt.instance_id, "category": tgt.category,
-                   "function_part": spec.targets[tgt.category]},
+        "target": {
+            "object_id": tgt.instance_id,
+            "category": tgt.category,
+            "function_part": spec.targets[tgt.category],
+        },
         "acceptable_tools": scene.acceptable_tools(),
         "occlusion": {k: (round(v, 6) if isinstance(v, float) else v) for k, v in scene.occlusion.items()},
-        "table": {"height": 0.0, "x_range": list(c.table_x), "y_range": list(c.table_y),
-                  "thickness": c.table_thickness},
-        "robot": {"model": "franka_panda", "T_world_base": np.eye(4).tolist(),
-                  "workspace": {"reach": list(c.reach), "max_bearing_deg": c.max_bearing_deg}},
-        "camera": {"intrinsics": scene.intrinsics.model_dump(),
-                   "T_world_camera": np.round(scene.T_world_camera, 9).tolist()},
+        "table": {
+            "height": 0.0,
+            "x_range": list(c.table_x),
+            "y_range": list(c.table_y),
+            "thickness": c.table_thickness,
+        },
+        "robot": {
+            "model": "franka_panda",
+            "T_world_base": np.eye(4).tolist(),
+            "workspace": {"reach": list(c.reach), "max_bearing_deg": c.max_bearing_deg},
+        },
+        "camera": {
+            "intrinsics": scene.intrinsics.model_dump(),
+            "T_world_camera": np.round(scene.T_world_camera, 9).tolist(),
+        },
     }
 
 

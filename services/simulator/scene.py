@@ -38,7 +38,20 @@ class PlacementError(SceneError):
 
 
 # Tall objects that can hide another one from a camera looking down at 35–65°.
-OCCLUDERS = ("bottle", "kettle", "box", "jar", "can", "mug", "cup", "bucket", "basket", "teapot", "pot", "funnel")
+OCCLUDERS = (
+    "bottle",
+    "kettle",
+    "box",
+    "jar",
+    "can",
+    "mug",
+    "cup",
+    "bucket",
+    "basket",
+    "teapot",
+    "pot",
+    "funnel",
+)
 
 
 @dataclass(frozen=True)
@@ -55,6 +68,7 @@ class SceneConfig:
     fov_x_deg: tuple[float, float] = (55.0, 65.0)
     cam_distance: tuple[float, float] = (0.45, 0.70)
     cam_elevation_deg: tuple[float, float] = (35.0, 62.0)
+    occluded_cam_elevation_deg: tuple[float, float] = (28.0, 42.0)  # lower views when occlusion is asked
     cam_azimuth_deg: tuple[float, float] = (-110.0, 110.0)
     min_visible_pixels: int = 150
     placement_attempts: int = 200
@@ -107,14 +121,24 @@ class Scene:
         for o in self.objects:
             if o.role != "target" and o.category in spec.tools:
                 use = spec.tools[o.category]
-                out.append({"object_id": o.instance_id, "category": o.category,
-                            "grasp_part": use.grasp_part, "function_part": use.function_part})
+                out.append(
+                    {
+                        "object_id": o.instance_id,
+                        "category": o.category,
+                        "grasp_part": use.grasp_part,
+                        "function_part": use.function_part,
+                    }
+                )
         return out
 
     def table_mesh(self) -> trimesh.Trimesh:
         c = self.config
         ext = (c.table_x[1] - c.table_x[0], c.table_y[1] - c.table_y[0], c.table_thickness)
-        centre = ((c.table_x[0] + c.table_x[1]) / 2, (c.table_y[0] + c.table_y[1]) / 2, -c.table_thickness / 2)
+        centre = (
+            (c.table_x[0] + c.table_x[1]) / 2,
+            (c.table_y[0] + c.table_y[1]) / 2,
+            -c.table_thickness / 2,
+        )
         return trimesh.creation.box(extents=ext, transform=translation(centre))
 
     def render_meshes(self, only: set[int] | None = None, with_table: bool = True) -> list[RenderMesh]:
@@ -122,12 +146,21 @@ class Scene:
         meshes = []
         if with_table:
             t = self.table_mesh()
-            meshes.append(RenderMesh(t.vertices, t.faces, 0, np.tile([0.80, 0.76, 0.70], (len(t.vertices), 1))))
+            meshes.append(
+                RenderMesh(t.vertices, t.faces, 0, np.tile([0.80, 0.76, 0.70], (len(t.vertices), 1)))
+            )
         for o in self.objects:
             if only is not None and o.instance_id not in only:
                 continue
-            meshes.append(RenderMesh(o.world_vertices(), o.mesh.faces, o.instance_id, o.mesh.vertex_colors,
-                                     np.asarray(o.part_ids)[o.mesh.face_part]))
+            meshes.append(
+                RenderMesh(
+                    o.world_vertices(),
+                    o.mesh.faces,
+                    o.instance_id,
+                    o.mesh.vertex_colors,
+                    np.asarray(o.part_ids)[o.mesh.face_part],
+                )
+            )
         return meshes
 
     def render(self) -> RenderResult:
@@ -149,11 +182,12 @@ class _Placer:
         self.manager = CollisionManager()
         self.names: list[str] = []
 
-    def valid(self, mesh: trimesh.Trimesh, T: np.ndarray) -> bool:
+    def valid(self, mesh: trimesh.Trimesh, T: np.ndarray, in_reach: bool = True) -> bool:
+        """On the table, clear of every placed object and (if ``in_reach``) with its centre in reach."""
         c = self.cfg
         x, y = T[0, 3], T[1, 3]
         r, bearing = math.hypot(x, y), math.degrees(math.atan2(y, x))
-        if not (c.reach[0] <= r <= c.reach[1] and abs(bearing) <= c.max_bearing_deg):
+        if in_reach and not (c.reach[0] <= r <= c.reach[1] and abs(bearing) <= c.max_bearing_deg):
             return False
         v = transform_points(T, mesh.vertices)
         if v[:, 0].min() < c.table_x[0] or v[:, 0].max() > c.table_x[1]:
@@ -166,7 +200,9 @@ class _Placer:
         c = self.cfg
         r = math.sqrt(self.rng.uniform(c.reach[0] ** 2, c.reach[1] ** 2))
         b = math.radians(self.rng.uniform(-c.max_bearing_deg, c.max_bearing_deg))
-        return translation([r * math.cos(b), r * math.sin(b), 0.0]) @ rot_z(self.rng.uniform(-math.pi, math.pi))
+        return translation([r * math.cos(b), r * math.sin(b), 0.0]) @ rot_z(
+            self.rng.uniform(-math.pi, math.pi)
+        )
 
     def place(self, name: str, mesh: trimesh.Trimesh, T: np.ndarray | None = None) -> np.ndarray:
         for _ in range(1 if T is not None else self.cfg.placement_attempts):
@@ -196,8 +232,12 @@ def _instruction(rng: np.random.Generator, spec: TaskSpec, target: str) -> tuple
 
 
 def sample_scene(
-    task: str, seed: int, occlusion: float = 0.0, n_candidates: int | None = None,
-    n_distractors: int | None = None, config: SceneConfig | None = None,
+    task: str,
+    seed: int,
+    occlusion: float = 0.0,
+    n_candidates: int | None = None,
+    n_distractors: int | None = None,
+    config: SceneConfig | None = None,
     intrinsics: Intrinsics | None = None,
 ) -> Scene:
     """Sample one scene for ``task``; the same arguments always give the same scene.
@@ -231,7 +271,11 @@ def sample_scene(
     dis_pool = sorted(c for c in CATEGORIES if c not in used and c not in spec.tools and c not in OCCLUDERS)
     distractors = _pick(rng, dis_pool, n_dis)
 
-    plan = [(target_cat, "target")] + [(c, "candidate") for c in cands] + [(c, "distractor") for c in distractors]
+    plan = (
+        [(target_cat, "target")]
+        + [(c, "candidate") for c in cands]
+        + [(c, "distractor") for c in distractors]
+    )
     placer = _Placer(cfg, rng)
     objects: list[SceneObject] = []
     for i, (cat, role) in enumerate(plan, start=1):
@@ -242,7 +286,7 @@ def sample_scene(
 
     intr = intrinsics or Intrinsics.from_fov(*cfg.image_size, rng.uniform(*cfg.fov_x_deg))
     scene = Scene(task, int(seed), "", 0, False, objects, intr, np.eye(4), {"requested": occlusion}, cfg)
-    scene.T_world_camera = _sample_camera(scene, rng)
+    scene.T_world_camera = _sample_camera(scene, rng, low=occlusion > 0)
     if occlusion > 0:
         _add_occluder(scene, placer, rng, occlusion, spec, used | set(distractors))
     scene.instruction, scene.template_index = _instruction(rng, spec, target_cat)
@@ -251,22 +295,29 @@ def sample_scene(
     return scene
 
 
-def _sample_camera(scene: Scene, rng: np.random.Generator) -> np.ndarray:
+def _sample_camera(scene: Scene, rng: np.random.Generator, low: bool = False) -> np.ndarray:
     cfg = scene.config
     centres = np.array([o.T_world_object[:3, 3] for o in scene.objects])
     lo = np.min([o.world_vertices().min(0) for o in scene.objects], axis=0)
     hi = np.max([o.world_vertices().max(0) for o in scene.objects], axis=0)
-    small = Intrinsics(fx=scene.intrinsics.fx / 4, fy=scene.intrinsics.fy / 4, cx=scene.intrinsics.cx / 4,
-                       cy=scene.intrinsics.cy / 4, width=scene.intrinsics.width // 4,
-                       height=scene.intrinsics.height // 4)
+    small = Intrinsics(
+        fx=scene.intrinsics.fx / 4,
+        fy=scene.intrinsics.fy / 4,
+        cx=scene.intrinsics.cx / 4,
+        cy=scene.intrinsics.cy / 4,
+        width=scene.intrinsics.width // 4,
+        height=scene.intrinsics.height // 4,
+    )
     renderer = RaycastRenderer(scene.render_meshes())
     for _ in range(cfg.camera_attempts):
         focus = np.array([*((lo[:2] + hi[:2]) / 2 + rng.normal(0, 0.02, 2)), 0.03])
         az = math.radians(rng.uniform(*cfg.cam_azimuth_deg))
-        el = math.radians(rng.uniform(*cfg.cam_elevation_deg))
+        el = math.radians(rng.uniform(*(cfg.occluded_cam_elevation_deg if low else cfg.cam_elevation_deg)))
         spread = float(np.linalg.norm(hi[:2] - lo[:2]))
         dist = rng.uniform(*cfg.cam_distance) + 0.35 * spread
-        eye = focus + dist * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        eye = focus + dist * np.array(
+            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+        )
         T = look_at(eye, focus)
         inst = renderer.render(small, [T]).instance[0]
         counts = np.bincount(inst.ravel(), minlength=len(scene.objects) + 1)[1:] * 16
@@ -278,19 +329,22 @@ def _sample_camera(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     )
 
 
-def _add_occluder(scene: Scene, placer: _Placer, rng: np.random.Generator, level: float, spec: TaskSpec,
-                  used: set[str]) -> None:
+def _add_occluder(
+    scene: Scene, placer: _Placer, rng: np.random.Generator, level: float, spec: TaskSpec, used: set[str]
+) -> None:
     """Put a tall object between the camera and one key object so that ~``level`` of it is hidden."""
     key_ids = [scene.target.instance_id] + [a["object_id"] for a in scene.acceptable_tools()]
     occluded = scene.objects[key_ids[0] - 1] if rng.random() < 0.5 else scene.objects[key_ids[1] - 1]
     pool = sorted(c for c in OCCLUDERS if c not in used and c not in spec.tools)
-    cat = _pick(rng, pool, 1)[0]
-    obj_seed = int(rng.integers(2**31))
-    mesh = build_object(cat, obj_seed)
-    tm = mesh.to_trimesh()
     intr = scene.intrinsics
-    small = Intrinsics(fx=intr.fx / 4, fy=intr.fy / 4, cx=intr.cx / 4, cy=intr.cy / 4,
-                       width=intr.width // 4, height=intr.height // 4)
+    small = Intrinsics(
+        fx=intr.fx / 4,
+        fy=intr.fy / 4,
+        cx=intr.cx / 4,
+        cy=intr.cy / 4,
+        width=intr.width // 4,
+        height=intr.height // 4,
+    )
     solo = RaycastRenderer(scene.render_meshes(only={occluded.instance_id}))
     base = int((solo.render(small, [scene.T_world_camera]).instance == occluded.instance_id).sum())
     cam_xy = scene.T_world_camera[:2, 3]
@@ -298,36 +352,51 @@ def _add_occluder(scene: Scene, placer: _Placer, rng: np.random.Generator, level
     toward = (cam_xy - obj_xy) / np.linalg.norm(cam_xy - obj_xy)
     side = np.array([-toward[1], toward[0]])
     new_id = len(scene.objects) + 1
-    best: tuple[float, np.ndarray, float] | None = None
-    for _ in range(40):
-        d = rng.uniform(0.06, 0.22)
-        lat = rng.uniform(-0.08, 0.08)
-        xy = obj_xy + d * toward + lat * side
-        T = translation([xy[0], xy[1], 0.0]) @ rot_z(rng.uniform(-math.pi, math.pi))
-        if not placer.valid(tm, T):
-            continue
-        probe = SceneObject(new_id, cat, "distractor", obj_seed, mesh, T, part_ids=[0] * len(mesh.part_names))
-        r = RaycastRenderer(scene.render_meshes(only={occluded.instance_id}) +
-                            Scene.render_meshes(_with([probe], scene), with_table=False))
-        seen = int((r.render(small, [scene.T_world_camera]).instance == occluded.instance_id).sum())
-        frac = 1.0 - seen / max(base, 1)
-        err = abs(frac - level)
-        if seen >= 4 and (best is None or err < best[0]):
-            best = (err, T, frac)
-        if err < 0.05:
+    best: tuple[float, np.ndarray, float, str, int, PartMesh] | None = None
+    r_obj = float(np.linalg.norm(occluded.mesh.extents[:2])) / 2
+    for cat in _pick(rng, pool, min(3, len(pool))):  # try up to three occluder categories
+        obj_seed = int(rng.integers(2**31))
+        mesh = build_object(cat, obj_seed)
+        tm = mesh.to_trimesh()
+        r_occ = float(np.linalg.norm(mesh.extents[:2])) / 2
+        for _ in range(48):
+            # Along the camera→object line (hides most), sideways to hide less.
+            d = rng.uniform(0.3 * (r_obj + r_occ), r_obj + r_occ + 0.06)
+            xy = obj_xy + d * toward + rng.uniform(-1.0, 1.0) * (r_occ + 0.3 * r_obj) * side
+            T = translation([xy[0], xy[1], 0.0]) @ rot_z(rng.uniform(-math.pi, math.pi))
+            if not placer.valid(tm, T, in_reach=False):  # an occluder need not be reachable
+                continue
+            probe = SceneObject(
+                new_id, cat, "distractor", obj_seed, mesh, T, part_ids=[0] * len(mesh.part_names)
+            )
+            r = RaycastRenderer(
+                scene.render_meshes(only={occluded.instance_id})
+                + Scene.render_meshes(_with([probe], scene), with_table=False)
+            )
+            seen = int((r.render(small, [scene.T_world_camera]).instance == occluded.instance_id).sum())
+            frac = 1.0 - seen / max(base, 1)
+            err = abs(frac - level)
+            if seen >= 4 and (best is None or err < best[0]):
+                best = (err, T, frac, cat, obj_seed, mesh)
+            if err < 0.05:
+                break
+        if best is not None and best[0] < 0.1:
             break
     if best is None:
         scene.occlusion.update({"object_id": occluded.instance_id, "occluder_id": None, "estimate": 0.0})
         return
-    placer.add(f"{new_id}", tm, best[1])
+    _, T, frac, cat, obj_seed, mesh = best
+    placer.add(f"{new_id}", mesh.to_trimesh(), T)
     scene.objects.append(
-        SceneObject(new_id, cat, "distractor", obj_seed, mesh, best[1], _next_part_ids(scene.objects, mesh))
+        SceneObject(new_id, cat, "distractor", obj_seed, mesh, T, _next_part_ids(scene.objects, mesh))
     )
-    scene.occlusion.update({"object_id": occluded.instance_id, "occluder_id": new_id, "estimate": best[2]})
+    scene.occlusion.update({"object_id": occluded.instance_id, "occluder_id": new_id, "estimate": frac})
 
 
 def _with(objs: list[SceneObject], scene: Scene) -> Scene:
-    return Scene(scene.task, scene.seed, "", 0, False, objs, scene.intrinsics, scene.T_world_camera, {}, scene.config)
+    return Scene(
+        scene.task, scene.seed, "", 0, False, objs, scene.intrinsics, scene.T_world_camera, {}, scene.config
+    )
 
 
 def _next_part_ids(objects: list[SceneObject], mesh: PartMesh) -> list[int]:

@@ -91,8 +91,11 @@ def ellipsoid(
 
 
 def revolve(
-    profile: Sequence[Sequence[float]], sections: int = 40, at: Sequence[float] = (0, 0, 0),
-    axis: str = "z", scale_xy: Sequence[float] = (1.0, 1.0),
+    profile: Sequence[Sequence[float]],
+    sections: int = 40,
+    at: Sequence[float] = (0, 0, 0),
+    axis: str = "z",
+    scale_xy: Sequence[float] = (1.0, 1.0),
 ) -> trimesh.Trimesh:
     """Surface of revolution of a (radius, z) polyline about +z, then laid along ``axis`` at ``at``.
 
@@ -170,7 +173,9 @@ class Builder:
             verts.append(v)
             faces.append(f + off)
             labels.append(np.full(len(f), label, dtype=np.int64))
-            colors.append(np.tile(np.asarray(self.colors[self.part_names[label]], dtype=np.float64), (len(v), 1)))
+            colors.append(
+                np.tile(np.asarray(self.colors[self.part_names[label]], dtype=np.float64), (len(v), 1))
+            )
             off += len(v)
         V = np.concatenate(verts)
         F = np.concatenate(faces)

@@ -1,0 +1,60 @@
+import json
+
+from PIL import Image
+from typer.testing import CliRunner
+
+from services.cli import app
+
+runner = CliRunner()
+
+
+def test_sample_then_show(tmp_path):
+    out = tmp_path / "scene"
+    r = runner.invoke(app, ["scene", "sample", "--task", "cut", "--seed", "3", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert (out / "scene.json").is_file() and (out / "rgb.png").is_file()
+    r = runner.invoke(app, ["scene", "show", str(out)])
+    assert r.exit_code == 0, r.output
+    png = Image.open(out / "overview.png")
+    assert png.size[0] > 800 and png.size[1] > 600
+
+
+def _fails_cleanly(args, out, needle):
+    r = runner.invoke(app, args)
+    assert r.exit_code != 0
+    assert needle in r.output
+    assert not out.exists()
+    assert not any(p.name.startswith(f".{out.name}.") for p in out.parent.iterdir()), "partial folder left"
+
+
+def test_bad_input_gives_a_message_and_no_folder(tmp_path):
+    out = tmp_path / "x"
+    _fails_cleanly(["scene", "sample", "--task", "juggle", "--out", str(out)], out, "unknown task")
+    _fails_cleanly(
+        ["scene", "sample", "--task", "cut", "--distractors", "40", "--out", str(out)], out, "error:"
+    )
+    bad = json.dumps({"fx": 0, "fy": 500, "cx": 320, "cy": 240, "width": 640, "height": 480})
+    _fails_cleanly(
+        ["scene", "sample", "--task", "cut", "--intrinsics", bad, "--out", str(out)],
+        out,
+        "invalid intrinsics",
+    )
+    _fails_cleanly(
+        ["scene", "sample", "--task", "cut", "--intrinsics", "{not json", "--out", str(out)],
+        out,
+        "invalid intrinsics",
+    )
+
+
+def test_existing_folder_is_not_overwritten_without_flag(tmp_path):
+    out = tmp_path / "keep"
+    out.mkdir()
+    (out / "mine.txt").write_text("precious")
+    r = runner.invoke(app, ["scene", "sample", "--task", "cut", "--out", str(out)])
+    assert r.exit_code != 0 and "already exists" in r.output
+    assert (out / "mine.txt").read_text() == "precious"
+
+
+def test_show_on_a_non_scene_folder_fails(tmp_path):
+    r = runner.invoke(app, ["scene", "show", str(tmp_path)])
+    assert r.exit_code != 0 and "not a scene folder" in r.output

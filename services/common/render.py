@@ -2,7 +2,8 @@
 
 One scene holds any number of triangle meshes; :meth:`RaycastRenderer.render` casts all pixels of
 several pinhole views in one batched call and returns per-pixel z-depth, the hit triangle, its
-barycentric coordinates, the camera-frame normal, instance and part ids and a shaded colour.
+barycentric coordinates, instance and part ids, and — computed on first access, since the grounder's
+geometry path does not need them — camera-frame normals and a shaded colour image.
 
 Frames: mesh vertices are in the world frame; every view is given by its :class:`Intrinsics` and
 ``T_world_camera`` (OpenCV axes). Pixel (u, v) is cast through K⁻¹ [u, v, 1] (see ``camera.py``), with a
@@ -11,12 +12,14 @@ ray direction whose camera z component is 1, so the ray parameter of a hit is it
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
 
 import numpy as np
 
-from services.common.camera import Intrinsics, pixel_rays, validate_pose
+from services.common.camera import Intrinsics, invert, pixel_rays, validate_pose
 from services.common.errors import InvalidInputError
 
 try:  # open3d is the `render` extra; fail with the exact install command, not a bare ImportError.
@@ -25,71 +28,154 @@ except ImportError as exc:  # pragma: no cover - exercised only on installs with
     raise ImportError("the CPU renderer needs open3d: pip install 'grow2[render]'") from exc
 
 MISS = -1
-_INVALID = np.uint32(o3d.t.geometry.RaycastingScene.INVALID_ID)
+_POOL = ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1)), thread_name_prefix="render")
 
 
-@dataclass
 class RenderMesh:
     """One mesh to render. Shapes: vertices (V, 3) m in world; faces (F, 3) int; vertex_colors (V, 3)
-    in [0, 1]; face_part (F,) int part ids (0 = unlabelled); ``instance_id`` > 0 (0 is background)."""
+    in [0, 1]; face_part (F,) int part ids (0 = unlabelled); ``instance_id`` ≥ 0 (0 = background)."""
 
-    vertices: np.ndarray
-    faces: np.ndarray
-    instance_id: int
-    vertex_colors: np.ndarray | None = None
-    face_part: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        self.vertices = np.asarray(self.vertices, dtype=np.float64)
-        self.faces = np.asarray(self.faces, dtype=np.int64)
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        instance_id: int,
+        vertex_colors: np.ndarray | None = None,
+        face_part: np.ndarray | None = None,
+    ) -> None:
+        self.vertices = np.asarray(vertices, dtype=np.float64)
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.instance_id = int(instance_id)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3 or not np.all(np.isfinite(self.vertices)):
             raise InvalidInputError("vertices", f"expected finite (V, 3), got {self.vertices.shape}")
         if self.faces.ndim != 2 or self.faces.shape[1] != 3 or len(self.faces) == 0:
             raise InvalidInputError("faces", f"expected non-empty (F, 3), got {self.faces.shape}")
         if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
             raise InvalidInputError("faces", "vertex index out of range")
-        if self.vertex_colors is None:
-            self.vertex_colors = np.full((len(self.vertices), 3), 0.7)
-        self.vertex_colors = np.asarray(self.vertex_colors, dtype=np.float64)
+        vc = np.full((len(self.vertices), 3), 0.7) if vertex_colors is None else vertex_colors
+        self.vertex_colors = np.asarray(vc, dtype=np.float64)
         if self.vertex_colors.shape != self.vertices.shape:
             raise InvalidInputError("vertex_colors", f"expected {self.vertices.shape}")
-        if self.face_part is None:
-            self.face_part = np.zeros(len(self.faces), dtype=np.int64)
-        self.face_part = np.asarray(self.face_part, dtype=np.int64)
+        fp = np.zeros(len(self.faces), dtype=np.int64) if face_part is None else face_part
+        self.face_part = np.asarray(fp, dtype=np.int64)
         if self.face_part.shape != (len(self.faces),):
             raise InvalidInputError("face_part", f"expected ({len(self.faces)},)")
 
 
-@dataclass
 class RenderResult:
-    """Per-view, per-pixel outputs; N views of H×W pixels.
+    """Per-view, per-pixel outputs of N views of H×W pixels.
 
-    depth (N, H, W) float32 z-depth in m, 0 where nothing was hit; triangle (N, H, W) int64 index into
+    depth (N, H, W) float32 z-depth in m, 0 where nothing was hit; triangle (N, H, W) int32 index into
     the renderer's concatenated faces, −1 on a miss; bary (N, H, W, 2) float32 barycentric (u, v) of
-    the hit (point = (1−u−v)·v0 + u·v1 + v·v2); normal (N, H, W, 3) float32 unit face normal in the
-    camera frame, flipped towards the camera; instance / part (N, H, W) int32 (0 = none); rgb
-    (N, H, W, 3) uint8 shaded colour. ``points_world`` gives the exact hit positions.
+    the hit (point = (1−u−v)·v0 + u·v1 + v·v2); instance / part (N, H, W) int32 (0 = none). On first
+    access: normal (N, H, W, 3) float32 unit face normal in the camera frame, flipped towards the
+    camera; rgb (N, H, W, 3) uint8 shaded colour. ``points_world`` gives the exact hit positions.
     """
 
-    depth: np.ndarray
-    triangle: np.ndarray
-    bary: np.ndarray
-    normal: np.ndarray
-    instance: np.ndarray
-    part: np.ndarray
-    rgb: np.ndarray
-    origins: np.ndarray = field(repr=False)  # (N, 3) camera centres, world
-    directions: np.ndarray = field(repr=False)  # (N, H, W, 3) world ray directions (camera z = 1)
+    def __init__(
+        self,
+        renderer: RaycastRenderer,
+        intrinsics: Intrinsics,
+        poses: list[np.ndarray],
+        depth: np.ndarray,
+        triangle: np.ndarray,
+        bary: np.ndarray,
+        instance: np.ndarray,
+        part: np.ndarray,
+    ) -> None:
+        self._renderer, self._intrinsics, self._poses = renderer, intrinsics, poses
+        self.depth, self.triangle, self.bary, self.instance, self.part = depth, triangle, bary, instance, part
+        self._normal: np.ndarray | None = None
+        self._rgb: np.ndarray | None = None
 
     @property
     def hit(self) -> np.ndarray:
         """(N, H, W) bool: the pixel's ray hit a mesh."""
         return self.triangle >= 0
 
+    @property
+    def origins(self) -> np.ndarray:
+        """(N, 3) camera centres in world."""
+        return np.stack([T[:3, 3] for T in self._poses])
+
+    @property
+    def normal(self) -> np.ndarray:
+        if self._normal is None:
+            self._shade()
+        return self._normal
+
+    @property
+    def rgb(self) -> np.ndarray:
+        if self._rgb is None:
+            self._shade()
+        return self._rgb
+
+    def directions(self) -> np.ndarray:
+        """(N, H, W, 3) float64 world ray directions (camera z component = 1)."""
+        d = pixel_rays(self._intrinsics)
+        return np.stack([d @ T[:3, :3].T for T in self._poses])
+
     def points_world(self) -> np.ndarray:
         """(N, H, W, 3) float64 hit points in world (origin + t·dir), NaN on a miss."""
-        pts = self.origins[:, None, None, :] + self.directions * self.depth[..., None]
+        pts = self.origins[:, None, None, :] + self.directions() * self.depth[..., None]
         return np.where(self.hit[..., None], pts, np.nan)
+
+    def _shade(self) -> None:
+        r, N = self._renderer, len(self._poses)
+        H, W = self.depth.shape[1:]
+        tri = self.triangle.reshape(N, H * W)
+        bary = self.bary.reshape(N, H * W, 2)
+        rays_cam = _camera_rays(self._intrinsics)
+        R = np.stack([T[:3, :3] for T in self._poses]).astype(np.float32)
+        normal = np.zeros((N, H * W, 3), dtype=np.float32)
+        rgb = np.empty((N, H * W, 3), dtype=np.uint8)
+        bg = _background(r.background, H * W)
+        light = r.light_world.astype(np.float32)
+
+        def shade_view(i: int) -> None:
+            np.copyto(rgb[i], bg)
+            hit = np.flatnonzero(tri[i] >= 0)
+            idx = tri[i, hit]
+            # Camera-frame normal (R^T n), flipped to face the camera: thin open shells show both sides.
+            n_cam = r.face_normals32[idx] @ R[i]
+            d = rays_cam[hit]
+            dn = np.einsum("ij,ij->i", n_cam, d)
+            n_cam *= np.where(dn > 0, -1.0, 1.0).astype(np.float32)[:, None]
+            normal[i, hit] = n_cam
+            # Colour: barycentric interpolation of vertex colours; Lambert (world light) + headlight.
+            uv = bary[i, hit]
+            w = np.empty((len(hit), 3), dtype=np.float32)
+            w[:, 1:] = uv
+            w[:, 0] = 1.0 - uv[:, 0] - uv[:, 1]
+            base = np.einsum("ki,kic->kc", w, r.colors32[r.faces[idx]])
+            lam = np.clip(n_cam @ (light @ R[i]), 0.0, 1.0)
+            head = np.abs(dn) / np.linalg.norm(d, axis=1)
+            shade = (r.ambient * 255.0) + ((1 - r.ambient) * 255.0) * (0.6 * lam + 0.4 * head)
+            rgb[i, hit] = np.clip(base * shade[:, None] + 0.5, 0, 255).astype(np.uint8)
+
+        list(_POOL.map(shade_view, range(N)))  # numpy releases the GIL here: views shade in parallel
+        self._normal = normal.reshape(N, H, W, 3)
+        self._rgb = rgb.reshape(N, H, W, 3)
+
+
+@lru_cache(maxsize=8)
+def _camera_rays(intrinsics: Intrinsics) -> np.ndarray:
+    """(H·W, 3) float32 camera-frame ray directions with z = 1 (read-only, cached per intrinsics)."""
+    d = pixel_rays(intrinsics).astype(np.float32).reshape(-1, 3)
+    d.flags.writeable = False
+    return d
+
+
+@lru_cache(maxsize=8)
+def _background_cached(color: tuple[int, int, int], n: int) -> np.ndarray:
+    bg = np.empty((n, 3), dtype=np.uint8)
+    bg[:] = color
+    bg.flags.writeable = False
+    return bg
+
+
+def _background(color: np.ndarray, n: int) -> np.ndarray:
+    return _background_cached(tuple(int(c) for c in color), n)
 
 
 class RaycastRenderer:
@@ -108,13 +194,16 @@ class RaycastRenderer:
         self.vertices = np.concatenate([m.vertices for m in meshes])
         self.faces = np.concatenate([m.faces + o for m, o in zip(meshes, offs[:-1], strict=True)])
         self.vertex_colors = np.concatenate([m.vertex_colors for m in meshes])
-        self.face_instance = np.concatenate(
-            [np.full(len(m.faces), m.instance_id, dtype=np.int32) for m in meshes]
-        )
+        self.face_instance = np.concatenate([np.full(len(m.faces), m.instance_id, np.int32) for m in meshes])
         self.face_part = np.concatenate([m.face_part for m in meshes]).astype(np.int32)
+        # Lookup tables ending with the background entry: index −1 (a miss) maps to 0 without a scatter.
+        self._face_instance_bg = np.append(self.face_instance, np.int32(0))
+        self._face_part_bg = np.append(self.face_part, np.int32(0))
         v = self.vertices[self.faces]
         n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
         self.face_normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-18)
+        self.face_normals32 = self.face_normals.astype(np.float32)
+        self.colors32 = self.vertex_colors.astype(np.float32)
         self.background = np.asarray(background, dtype=np.uint8)
         self.ambient = float(ambient)
         light = np.asarray(light_dir_world, dtype=np.float64)
@@ -137,50 +226,20 @@ class RaycastRenderer:
         if not poses:
             raise InvalidInputError("T_world_camera", "no views requested")
         N, H, W = len(poses), intrinsics.height, intrinsics.width
-        d_cam = pixel_rays(intrinsics).astype(np.float32).reshape(-1, 3)  # (HW, 3), z = 1
-        R = np.stack([T[:3, :3] for T in poses]).astype(np.float32)  # (N, 3, 3)
-        origins = np.stack([T[:3, 3] for T in poses])  # (N, 3)
-        rays = np.empty((N, H * W, 6), dtype=np.float32)
-        rays[..., :3] = origins[:, None, :]
-        np.matmul(d_cam[None], R.transpose(0, 2, 1), out=rays[..., 3:])
-        out = self._scene.cast_rays(o3d.core.Tensor(rays))
+        # open3d generates pinhole rays in C++ with pixel centres at u + 0.5: shift the principal point by
+        # half a pixel so pixel (u, v) is cast through K⁻¹ [u, v, 1] (camera.py's convention, z = 1).
+        K = intrinsics.K.copy()
+        K[:2, 2] += 0.5
+        K_t = o3d.core.Tensor(K)
+        rays = np.empty((N, H, W, 6), dtype=np.float32)
+        for i, T in enumerate(poses):
+            np.copyto(rays[i], self._scene.create_rays_pinhole(K_t, o3d.core.Tensor(invert(T)), W, H).numpy())
+        out = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays))  # one batched cast of all views
 
-        prim = out["primitive_ids"].numpy()  # (N, HW) uint32
-        t_hit = out["t_hit"].numpy()
-        uvs = out["primitive_uvs"].numpy()
-        depth = np.zeros((N, H * W), dtype=np.float32)
-        tri = np.full((N, H * W), MISS, dtype=np.int64)
-        bary = np.zeros((N, H * W, 2), dtype=np.float32)
-        normal = np.zeros((N, H * W, 3), dtype=np.float32)
-        instance = np.zeros((N, H * W), dtype=np.int32)
-        part = np.zeros((N, H * W), dtype=np.int32)
-        rgb = np.empty((N, H * W, 3), dtype=np.uint8)
-        rgb[:] = self.background
-        for i in range(N):
-            hit = np.flatnonzero(prim[i] != _INVALID)
-            idx = prim[i, hit].astype(np.int64)
-            tri[i, hit] = idx
-            depth[i, hit] = t_hit[i, hit]
-            uv = uvs[i, hit]
-            bary[i, hit] = uv
-            instance[i, hit] = self.face_instance[idx]
-            part[i, hit] = self.face_part[idx]
-            # Camera-frame normal (R^T n), flipped to face the camera: thin open shells show both sides.
-            n_cam = self.face_normals[idx].astype(np.float32) @ R[i]
-            d = d_cam[hit]
-            dn = np.einsum("ij,ij->i", n_cam, d)
-            n_cam[dn > 0] *= -1.0
-            normal[i, hit] = n_cam
-            # Colour: barycentric interpolation of vertex colours; Lambert (world light) + headlight.
-            fv = self.faces[idx]
-            u, v = uv[:, 0:1], uv[:, 1:2]
-            base = (1 - u - v) * self.vertex_colors[fv[:, 0]]
-            base += u * self.vertex_colors[fv[:, 1]] + v * self.vertex_colors[fv[:, 2]]
-            lam = np.clip(n_cam @ (self.light_world.astype(np.float32) @ R[i]), 0.0, 1.0)
-            head = np.abs(dn) / np.linalg.norm(d, axis=1)
-            shade = self.ambient + (1 - self.ambient) * (0.6 * lam + 0.4 * head)
-            rgb[i, hit] = np.clip(base * shade[:, None] * 255.0 + 0.5, 0, 255).astype(np.uint8)
-        d_world = rays[..., 3:].reshape(N, H, W, 3)
-        depth, tri, bary, normal = (a.reshape(N, H, W, *a.shape[2:]) for a in (depth, tri, bary, normal))
-        instance, part, rgb = (a.reshape(N, H, W, *a.shape[2:]) for a in (instance, part, rgb))
-        return RenderResult(depth, tri, bary, normal, instance, part, rgb, origins, d_world)
+        tri = out["primitive_ids"].numpy().view(np.int32)  # INVALID_ID (2³²−1) reads as −1 = MISS
+        depth = out["t_hit"].numpy()
+        depth[tri < 0] = 0.0
+        bary = out["primitive_uvs"].numpy()  # (0, 0) on a miss
+        return RenderResult(
+            self, intrinsics, poses, depth, tri, bary, self._face_instance_bg[tri], self._face_part_bg[tri]
+        )

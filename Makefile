@@ -7,11 +7,8 @@ DEMO_DIR ?= out/scene-cut-3
 
 .PHONY: install demo test lint bench clean
 
-$(VENV)/.installed: pyproject.toml constraints.txt
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[$(EXTRAS)]"
-	touch $@
+$(VENV)/.installed: pyproject.toml constraints.txt scripts/bootstrap.sh
+	VENV=$(VENV) EXTRAS=$(EXTRAS) PYTHON=$(PYTHON) scripts/bootstrap.sh
 
 install: $(VENV)/.installed
 

@@ -32,10 +32,11 @@ class Intrinsics(BaseModel):
     height: Annotated[int, Field(gt=0, le=16384)]
 
     @model_validator(mode="after")
-    def _principal_point_inside(self) -> Intrinsics:
-        if not (0 <= self.cx <= self.width and 0 <= self.cy <= self.height):
+    def _principal_point_plausible(self) -> Intrinsics:
+        # A crop's principal point may lie outside the crop, but not absurdly far from it.
+        if not (-self.width <= self.cx <= 2 * self.width and -self.height <= self.cy <= 2 * self.height):
             raise ValueError(
-                f"principal point ({self.cx}, {self.cy}) lies outside the {self.width}x{self.height} image"
+                f"principal point ({self.cx}, {self.cy}) is implausible for a {self.width}x{self.height} image"
             )
         return self
 

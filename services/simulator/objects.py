@@ -76,6 +76,7 @@ class Category:
     density: float
     builder: Callable[[Builder, np.random.Generator], None] = field(repr=False)
     synonyms: tuple[str, ...] = ()
+    symmetry: str | None = None  # proper rotational symmetry in the object frame, see SYMMETRIES
 
     @property
     def part_names(self) -> list[str]:
@@ -109,6 +110,14 @@ def _stable_hash(text: str) -> int:
 
 CATEGORIES: dict[str, Category] = {}
 
+# Proper rotational symmetries (object frame) that make a pose ambiguous, for pose-error metrics:
+# "z"/"x": continuous about that axis; "z2": 180° about z; "d2": 180° about x, y and z; "full": any.
+SYMMETRIES = {
+    "plate": "z", "bowl": "z", "cup": "z", "bottle": "z", "jar": "z", "can": "z", "cake": "z", "ring": "z",
+    "funnel": "z", "peg": "z", "ball": "full", "sponge": "d2", "block": "d2", "brick": "d2", "ruler": "d2",
+    "box": "z2", "dough": "z2", "bread": "z2", "stick": "x", "chopstick": "x", "rolling pin": "x",
+}
+
 
 def category(
     name: str,
@@ -122,7 +131,8 @@ def category(
     def deco(fn: Callable[[Builder, np.random.Generator], None]) -> Callable:
         if name in CATEGORIES:
             raise ValueError(f"duplicate category {name}")
-        CATEGORIES[name] = Category(name, tuple(parts), material, density, fn, tuple(synonyms))
+        CATEGORIES[name] = Category(name, tuple(parts), material, density, fn, tuple(synonyms),
+                                    SYMMETRIES.get(name))
         return fn
 
     return deco

@@ -20,7 +20,7 @@ def test_intrinsics_rejects_degenerate_values():
     with pytest.raises(ValidationError, match="fy"):
         Intrinsics(fx=500, fy=float("nan"), cx=320, cy=240, width=640, height=480)
     with pytest.raises(ValidationError, match="principal point"):
-        Intrinsics(fx=500, fy=500, cx=900, cy=240, width=640, height=480)
+        Intrinsics(fx=500, fy=500, cx=2000, cy=240, width=640, height=480)
     with pytest.raises(ValidationError, match="width"):
         Intrinsics(fx=500, fy=500, cx=0, cy=0, width=0, height=480)
 

@@ -1,0 +1,96 @@
+"""Depth images → point maps, masked RGB-D crops, camera → world transforms.
+
+Depth comes as uint16 millimetres or float32/float64 metres; 0 or NaN marks a missing pixel. Point
+maps are (H, W, 3) float64 in the camera frame (OpenCV axes), NaN where depth is missing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.common.camera import Intrinsics, depth_to_points, transform_points, validate_pose
+from services.common.errors import InvalidInputError
+
+
+def depth_to_meters(depth: np.ndarray) -> np.ndarray:
+    """(H, W) depth → float64 metres with NaN for missing; uint16 is millimetres, floats are metres."""
+    d = np.asarray(depth)
+    if d.ndim != 2:
+        raise InvalidInputError("depth", f"expected a 2-D image, got shape {d.shape}")
+    if d.dtype == np.uint16:
+        m = d.astype(np.float64) / 1000.0
+    elif np.issubdtype(d.dtype, np.floating):
+        m = d.astype(np.float64)
+    else:
+        raise InvalidInputError("depth", f"expected uint16 millimetres or float metres, got {d.dtype}")
+    return np.where(np.isfinite(m) & (m > 0), m, np.nan)
+
+
+def point_map(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """(H, W) depth → (H, W, 3) camera-frame points in metres, NaN where missing."""
+    return depth_to_points(depth_to_meters(depth), intrinsics)
+
+
+def check_mask(mask: np.ndarray, shape: tuple[int, int], field: str = "mask") -> np.ndarray:
+    """Validate an (H, W) mask against an image shape and return it as bool; it must not be empty."""
+    m = np.asarray(mask)
+    if m.shape != tuple(shape):
+        raise InvalidInputError(field, f"shape {m.shape} does not match the image {tuple(shape)}")
+    m = m.astype(bool)
+    if not m.any():
+        raise InvalidInputError(field, "is empty (no pixel set)")
+    return m
+
+
+@dataclass
+class Crop:
+    """A masked RGB-D crop of one object.
+
+    rgb (h, w, 3) uint8, depth (h, w) float64 m (NaN outside the mask or missing), mask (h, w) bool,
+    points (h, w, 3) camera-frame m (NaN likewise), ``box`` = (x0, y0, x1, y1) in the full image
+    (x1, y1 exclusive) and ``intrinsics`` of the crop (principal point shifted by the box origin).
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray
+    points: np.ndarray
+    box: tuple[int, int, int, int]
+    intrinsics: Intrinsics
+
+    def valid_points(self) -> np.ndarray:
+        """(N, 3) camera-frame points of masked pixels with depth."""
+        p = self.points[self.mask]
+        return p[np.isfinite(p).all(axis=1)]
+
+
+def masked_crop(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics,
+                margin: int = 8) -> Crop:
+    """Crop RGB-D to the mask's bounding box (plus ``margin`` px); raise if no masked pixel has depth."""
+    rgb = np.asarray(rgb)
+    H, W = intrinsics.height, intrinsics.width
+    if rgb.shape[:2] != (H, W) or rgb.ndim != 3:
+        raise InvalidInputError("rgb", f"shape {rgb.shape} does not match intrinsics {H}x{W}x3")
+    d = depth_to_meters(depth)
+    if d.shape != (H, W):
+        raise InvalidInputError("depth", f"shape {d.shape} does not match intrinsics {H}x{W}")
+    m = check_mask(mask, (H, W))
+    if not np.isfinite(d[m]).any():
+        raise InvalidInputError("depth", "no valid depth inside the mask")
+    ys, xs = np.nonzero(m)
+    x0, y0 = max(0, xs.min() - margin), max(0, ys.min() - margin)
+    x1, y1 = min(W, xs.max() + 1 + margin), min(H, ys.max() + 1 + margin)
+    pts = depth_to_points(np.nan_to_num(d, nan=0.0), intrinsics)
+    pts[~m] = np.nan
+    crop_intr = Intrinsics(fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx - x0, cy=intrinsics.cy - y0,
+                           width=x1 - x0, height=y1 - y0)
+    dc = np.where(m, d, np.nan)
+    return Crop(rgb[y0:y1, x0:x1].copy(), dc[y0:y1, x0:x1], m[y0:y1, x0:x1], pts[y0:y1, x0:x1], (x0, y0, x1, y1),
+                crop_intr)
+
+
+def to_world(points_cam: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
+    """(..., 3) camera-frame points → world (NaN stays NaN)."""
+    return transform_points(validate_pose(T_world_camera, "T_world_camera"), points_cam)

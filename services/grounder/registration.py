@@ -1,0 +1,146 @@
+"""Registration of a reconstructed mesh to the observation (paper §4.2).
+
+The mesh (camera frame) is rendered from the observing camera, giving the partial point map the
+camera would see of it (X_M); ICP then aligns X_M to the observed points of the object (X_i).
+Initialisation: centroid alignment, refined by FPFH features + RANSAC when the residual after a
+coarse ICP stays high; then multi-scale point-to-plane ICP (voxel ×4, ×2, ×1). A registration that
+fails its thresholds is returned with ``ok = False`` and a reason — callers must not use it silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from services.common.camera import Intrinsics
+from services.common.errors import InvalidInputError
+from services.common.render import RaycastRenderer, RenderMesh
+
+
+@dataclass(frozen=True)
+class RegistrationConfig:
+    voxel_rel: float = 0.01  # finest voxel as a fraction of the mesh's bounding-box diagonal
+    voxel_min: float = 0.0015  # m
+    scales: tuple[float, ...] = (4.0, 2.0, 1.0)
+    max_iterations: tuple[int, ...] = (60, 60, 60)
+    global_init: bool = True  # FPFH + RANSAC when the coarse fit is poor
+    min_fitness: float = 0.5
+    max_rmse_voxels: float = 1.5
+    max_correction_rel: float = 0.5  # the correction may not move the mesh by more than this × diagonal
+    render_stride: int = 2  # render the mesh at 1/stride resolution for X_M (enough points, 4× cheaper)
+
+
+@dataclass
+class Registration:
+    """``T`` (4, 4) maps the mesh (camera frame) onto the observation; ``fitness`` = inlier fraction of
+    X_M at the final threshold; ``inlier_rmse`` m; ``ok`` False with ``reason`` when thresholds fail."""
+
+    T: np.ndarray
+    fitness: float
+    inlier_rmse: float
+    ok: bool
+    reason: str | None
+    n_source: int
+    n_target: int
+    used_global_init: bool = False
+
+    def to_dict(self) -> dict:
+        return {"T": self.T.tolist(), "fitness": self.fitness, "inlier_rmse": self.inlier_rmse, "ok": self.ok,
+                "reason": self.reason, "n_source": self.n_source, "n_target": self.n_target,
+                "used_global_init": self.used_global_init}
+
+
+def visible_points(vertices: np.ndarray, faces: np.ndarray, intrinsics: Intrinsics, stride: int = 1) -> np.ndarray:
+    """(N, 3) camera-frame points of the mesh surface visible from the observing camera (identity pose)."""
+    K = intrinsics
+    if stride > 1:
+        K = Intrinsics(fx=K.fx / stride, fy=K.fy / stride, cx=K.cx / stride, cy=K.cy / stride,
+                       width=max(1, K.width // stride), height=max(1, K.height // stride))
+    r = RaycastRenderer([RenderMesh(vertices, faces, 1)])
+    out = r.render(K, [np.eye(4)])
+    return out.points_world()[0][out.hit[0]]
+
+
+def _pcd(points: np.ndarray, voxel: float) -> o3d.geometry.PointCloud:
+    p = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    p = p.voxel_down_sample(voxel)
+    p.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 3, max_nn=30))
+    p.orient_normals_towards_camera_location(np.zeros(3))
+    return p
+
+
+def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intrinsics: Intrinsics,
+             cfg: RegistrationConfig | None = None, seed: int = 0) -> Registration:
+    """Align the mesh (camera frame) to ``observed`` (N, 3) camera-frame points of the same object."""
+    cfg = cfg or RegistrationConfig()
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    if faces.ndim != 2 or len(faces) == 0:
+        raise InvalidInputError("mesh.faces", "mesh has no faces")
+    observed = np.asarray(observed, dtype=np.float64)
+    if observed.ndim != 2 or observed.shape[1] != 3:
+        raise InvalidInputError("observed", f"expected (N, 3) points, got {observed.shape}")
+    observed = observed[np.isfinite(observed).all(axis=1)]
+    if len(observed) < 10:
+        raise InvalidInputError("observed", f"only {len(observed)} valid observed points (need >= 10)")
+    source_pts = visible_points(vertices, faces, intrinsics, cfg.render_stride)
+    if len(source_pts) < 10:
+        return Registration(np.eye(4), 0.0, float("inf"), False, "mesh not visible from the camera",
+                            len(source_pts), len(observed))
+    diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
+    voxel = max(cfg.voxel_min, cfg.voxel_rel * diag)
+    o3d.utility.random.seed(int(seed))
+    T = np.eye(4)
+    T[:3, 3] = observed.mean(axis=0) - source_pts.mean(axis=0)
+    used_global = False
+    coarse = cfg.scales[0] * voxel
+    src_c, tgt_c = _pcd(source_pts, coarse), _pcd(observed, coarse)
+    est = o3d.pipelines.registration.TransformationEstimationPointToPlane()
+    crit = o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=cfg.max_iterations[0])
+    p2p0 = o3d.pipelines.registration.TransformationEstimationPointToPoint(False)
+    first = o3d.pipelines.registration.registration_icp(src_c, tgt_c, 2.0 * coarse, T, p2p0, crit)
+    if cfg.global_init and (first.fitness < 0.7 or first.inlier_rmse > 0.6 * coarse):
+        feat = o3d.geometry.KDTreeSearchParamHybrid(radius=coarse * 5, max_nn=100)
+        fs = o3d.pipelines.registration.compute_fpfh_feature(src_c, feat)
+        ft = o3d.pipelines.registration.compute_fpfh_feature(tgt_c, feat)
+        ransac = o3d.pipelines.registration.registration_ransac_based_on_feature_matching(
+            src_c, tgt_c, fs, ft, True, 1.5 * coarse,
+            o3d.pipelines.registration.TransformationEstimationPointToPoint(False), 3,
+            [o3d.pipelines.registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             o3d.pipelines.registration.CorrespondenceCheckerBasedOnDistance(1.5 * coarse)],
+            o3d.pipelines.registration.RANSACConvergenceCriteria(20000, 0.999),
+        )
+        cand = o3d.pipelines.registration.registration_icp(src_c, tgt_c, 2.0 * coarse, ransac.transformation,
+                                                           p2p0, crit)
+        if cand.fitness > first.fitness or (cand.fitness == first.fitness and cand.inlier_rmse < first.inlier_rmse):
+            first, used_global = cand, True
+    T = first.transformation
+    result = first
+    # Fine stages: point-to-plane converges fast but can slide along flat objects; point-to-point is the
+    # fallback when the plane metric drifts away from the coarse solution or loses inliers.
+    p2p = o3d.pipelines.registration.TransformationEstimationPointToPoint(False)
+    for scale, iters in zip(cfg.scales[1:], cfg.max_iterations[1:], strict=True):
+        v = scale * voxel
+        src, tgt = _pcd(source_pts, v), _pcd(observed, v)
+        crit = o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iters)
+        plane = o3d.pipelines.registration.registration_icp(src, tgt, 2.0 * v, T, est, crit)
+        moved = np.linalg.norm(np.asarray(plane.transformation)[:3, 3] - np.asarray(T)[:3, 3])
+        if plane.fitness < 0.9 * result.fitness or moved > 2.0 * coarse:
+            plane = o3d.pipelines.registration.registration_icp(src, tgt, 2.0 * v, T, p2p, crit)
+        result = plane
+        T = result.transformation
+    T = np.asarray(T)
+    reason = None
+    shift = float(np.linalg.norm(T[:3, :3] @ source_pts.mean(0) + T[:3, 3] - source_pts.mean(0)))
+    if not np.isfinite(T).all():
+        reason = "ICP diverged (non-finite transform)"
+    elif result.fitness < cfg.min_fitness:
+        reason = f"fitness {result.fitness:.2f} < {cfg.min_fitness}"
+    elif result.inlier_rmse > cfg.max_rmse_voxels * voxel:
+        reason = f"inlier RMSE {result.inlier_rmse * 1000:.1f} mm > {cfg.max_rmse_voxels * voxel * 1000:.1f} mm"
+    elif shift > cfg.max_correction_rel * diag:
+        reason = f"correction moves the mesh {shift:.3f} m (> {cfg.max_correction_rel} x its size)"
+    return Registration(T, float(result.fitness), float(result.inlier_rmse), reason is None, reason,
+                        len(source_pts), len(observed), used_global)

@@ -1,0 +1,62 @@
+"""Virtual views around a registered mesh (paper: K = 8).
+
+The views sit on a sphere around the mesh's bounding-sphere centre, in the mesh's own frame (the
+observing camera's frame for a registered mesh). ``up`` is the world up expressed in that frame
+(camera frame: R_world_cameraᵀ·[0, 0, 1]; without a camera pose, −y of the camera is used).
+
+Default layout (K = 8): azimuths 0°, 45°, …, 315° about ``up``; elevations alternating +35.26° and
+−35.26° (an antiprism close to the cube's corners), so every face of a convex object is seen by at
+least one view — including the underside, which the real observation never shows. Distance: the
+bounding sphere fills ``1/margin`` of the narrower field of view.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.common.camera import Intrinsics, look_at
+from services.common.errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class ViewConfig:
+    n_views: int = 8
+    elevation_deg: float = 35.26
+    azimuth_offset_deg: float = 0.0
+    width: int = 640
+    height: int = 480
+    fov_x_deg: float = 50.0
+    margin: float = 1.15
+
+    def intrinsics(self) -> Intrinsics:
+        return Intrinsics.from_fov(self.width, self.height, self.fov_x_deg)
+
+
+def view_poses(center: np.ndarray, radius: float, up: np.ndarray | None = None,
+               cfg: ViewConfig | None = None) -> list[np.ndarray]:
+    """``cfg.n_views`` poses T_frame_camera looking at ``center`` (m) from around a sphere of ``radius``."""
+    cfg = cfg or ViewConfig()
+    if cfg.n_views < 1:
+        raise InvalidInputError("n_views", f"must be >= 1, got {cfg.n_views}")
+    if not np.isfinite(radius) or radius <= 0:
+        raise InvalidInputError("radius", f"must be a positive finite size, got {radius}")
+    up = np.array([0.0, -1.0, 0.0]) if up is None else np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    # An orthonormal frame (e1, e2, up) for azimuths.
+    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    e1 = np.cross(up, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    K = cfg.intrinsics()
+    half = min(math.atan(K.width / (2 * K.fx)), math.atan(K.height / (2 * K.fy)))
+    dist = radius * cfg.margin / math.sin(half)
+    poses = []
+    for k in range(cfg.n_views):
+        az = math.radians(cfg.azimuth_offset_deg) + 2 * math.pi * k / cfg.n_views
+        el = math.radians(cfg.elevation_deg) * (1 if k % 2 == 0 else -1)
+        direction = math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * up
+        poses.append(look_at(center + dist * direction, center, up=up))
+    return poses

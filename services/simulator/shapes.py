@@ -52,6 +52,17 @@ class PartMesh:
         v = self.vertices[self.faces]
         return 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
 
+    def subdivided(self, min_faces: int) -> PartMesh:
+        """Midpoint subdivision (each face → 4, in order) until at least ``min_faces`` faces; labels and
+        vertex colours carried over. Used to make large meshes for benchmarks."""
+        from trimesh.remesh import subdivide
+
+        v, f, part, colors = self.vertices, self.faces, self.face_part, self.vertex_colors
+        while len(f) < min_faces:
+            v, f, attrs = subdivide(v, f, vertex_attributes={"c": colors})
+            colors, part = attrs["c"], np.repeat(part, 4)  # face i becomes faces 4i … 4i+3
+        return PartMesh(self.category, v, f, part, list(self.part_names), colors)
+
     def part_areas(self) -> np.ndarray:
         """(P,) total area of each part in m²."""
         return np.bincount(self.face_part, weights=self.face_areas(), minlength=len(self.part_names))

@@ -39,11 +39,14 @@ from services.simulator.scene import sample_scene
 from services.simulator.task_table import CORE_TASKS, get_task
 
 ROLES = ("tool grasp", "tool function", "target function")
-CONDITIONS = ("multi-view DBSCAN", "multi-view raw union", "single view", "corrupted DBSCAN", "corrupted raw union")
+CONDITIONS = ("multi-view DBSCAN", "multi-view raw union", "multi-view largest only", "single view",
+              "corrupted DBSCAN", "corrupted raw union")
 
 
 def _iou(region, rec, gt):
-    return 0.0 if region is None else region_iou(region.points, rec.vertices, rec.faces, gt)
+    if region is None:
+        return 0.0
+    return region_iou(region.points, rec.vertices, rec.faces, gt, pred_normals=region.normals)
 
 
 def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
@@ -76,14 +79,15 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
             row = {
                 CONDITIONS[0]: fuse(mv.renderer, mv.result, masks),
                 CONDITIONS[1]: fuse(mv.renderer, mv.result, masks, FusionConfig(dbscan=False)),
+                CONDITIONS[2]: fuse(mv.renderer, mv.result, masks, FusionConfig(min_cluster_ratio=1.0)),
             }
             sv_mask = obs.part[0] == o.part_ids[li]
             try:
-                row[CONDITIONS[2]] = single_view_region(pm, sv_mask, s.intrinsics, rec.diagonal) if sv_mask.any() else None
+                row[CONDITIONS[3]] = single_view_region(pm, sv_mask, s.intrinsics, rec.diagonal) if sv_mask.any() else None
             except FusionError:
-                row[CONDITIONS[2]] = None
+                row[CONDITIONS[3]] = None
             cm = corrupt_masks(masks, rng, support=mv.result.hit)
-            for cond, cfg in ((CONDITIONS[3], FusionConfig()), (CONDITIONS[4], FusionConfig(dbscan=False))):
+            for cond, cfg in ((CONDITIONS[4], FusionConfig()), (CONDITIONS[5], FusionConfig(dbscan=False))):
                 try:
                     row[cond] = fuse(mv.renderer, mv.result, cm, cfg)
                 except FusionError:
@@ -210,9 +214,9 @@ def main() -> None:
     print_table("occluded objects (visible < 80 %)", occ)
     mv, sv = np.mean(res[(CONDITIONS[0], ROLES[0])] + res[(CONDITIONS[0], ROLES[1])] + res[(CONDITIONS[0], ROLES[2])]), 0
     occ_mv = np.mean([x for r in ROLES for x in occ.get((CONDITIONS[0], r), [])] or [np.nan])
-    occ_sv = np.mean([x for r in ROLES for x in occ.get((CONDITIONS[2], r), [])] or [np.nan])
-    c_db = np.mean([x for r in ROLES for x in res[(CONDITIONS[3], r)]])
-    c_raw = np.mean([x for r in ROLES for x in res[(CONDITIONS[4], r)]])
+    occ_sv = np.mean([x for r in ROLES for x in occ.get((CONDITIONS[3], r), [])] or [np.nan])
+    c_db = np.mean([x for r in ROLES for x in res[(CONDITIONS[4], r)]])
+    c_raw = np.mean([x for r in ROLES for x in res[(CONDITIONS[5], r)]])
     print(f"\ntargets: oracle mean IoU {mv:.3f} (>= 0.90: {'PASS' if mv >= 0.9 else 'FAIL'}); "
           f"occluded multi-view - single view {occ_mv - occ_sv:+.3f} (>= +0.15: "
           f"{'PASS' if occ_mv - occ_sv >= 0.15 else 'FAIL'}); corrupted DBSCAN - raw {c_db - c_raw:+.3f} "

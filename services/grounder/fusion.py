@@ -27,6 +27,10 @@ class FusionConfig:
     eps_rel: float = 0.04  # DBSCAN eps as a fraction of the object's bounding-box diagonal
     min_samples: int = 3  # on voxels of eps/2
     dbscan: bool = True  # False: the raw union (for the ablation)
+    # The paper keeps only the largest cluster (min_cluster_ratio = 1). By default clusters of at least this
+    # fraction of the largest one are kept too: DBSCAN still drops small noise blobs, but a part that occurs
+    # twice (the two handles of a pot or a rolling pin) is not cut in half.
+    min_cluster_ratio: float = 0.35
 
 
 def backproject(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -47,8 +51,10 @@ def backproject(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarra
     return pts, renderer.face_normals[tri], tri, k
 
 
-def largest_cluster(points: np.ndarray, eps: float, min_samples: int = 3) -> tuple[np.ndarray, int]:
-    """(N,) bool of the points in the largest DBSCAN cluster, and the number of clusters found.
+def largest_cluster(points: np.ndarray, eps: float, min_samples: int = 3,
+                    min_ratio: float = 1.0) -> tuple[np.ndarray, int]:
+    """(N,) bool of the points in the largest DBSCAN cluster (plus any cluster with at least ``min_ratio``
+    of its points), and the number of clusters found.
 
     DBSCAN runs on the occupied voxels of size eps/2 (weighted by their point counts), so its cost
     depends on the region's extent, not on the number of pixels.
@@ -70,8 +76,8 @@ def largest_cluster(points: np.ndarray, eps: float, min_samples: int = 3) -> tup
     if not valid.any():
         return np.zeros(len(points), bool), 0
     sizes = np.bincount(labels[valid], weights=counts[valid])
-    best = int(np.argmax(sizes))
-    return labels[inverse] == best, int(labels.max() + 1)
+    keep = np.flatnonzero(sizes >= min(1.0, min_ratio) * sizes.max() - 1e-9)
+    return np.isin(labels[inverse], keep), int(labels.max() + 1)
 
 
 def make_region(points: np.ndarray, normals: np.ndarray, triangle_ids: np.ndarray, face_areas: np.ndarray | None,
@@ -92,7 +98,7 @@ def fuse(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg:
     diag = float(np.linalg.norm(renderer.vertices.max(0) - renderer.vertices.min(0)))
     stats = {"raw_points": len(pts), "views_used": int(len(np.unique(view))), "clusters": 1}
     if cfg.dbscan:
-        keep, n_clusters = largest_cluster(pts, cfg.eps_rel * diag, cfg.min_samples)
+        keep, n_clusters = largest_cluster(pts, cfg.eps_rel * diag, cfg.min_samples, cfg.min_cluster_ratio)
         if not keep.any():
             raise FusionError("masks", "DBSCAN found no cluster (masks too sparse)")
         pts, nrm, tri = pts[keep], nrm[keep], tri[keep]
@@ -113,7 +119,7 @@ def fuse_points(points: np.ndarray, normals: np.ndarray, object_diag: float, pix
         raise FusionError("mask", "no masked pixel has valid depth")
     stats = {"raw_points": len(points), "views_used": 1, "clusters": 1}
     if cfg.dbscan:
-        keep, n = largest_cluster(points, cfg.eps_rel * object_diag, cfg.min_samples)
+        keep, n = largest_cluster(points, cfg.eps_rel * object_diag, cfg.min_samples, cfg.min_cluster_ratio)
         if not keep.any():
             raise FusionError("mask", "DBSCAN found no cluster")
         points, normals = points[keep], normals[keep]

@@ -39,8 +39,14 @@ from services.simulator.scene import sample_scene
 from services.simulator.task_table import CORE_TASKS, get_task
 
 ROLES = ("tool grasp", "tool function", "target function")
-CONDITIONS = ("multi-view DBSCAN", "multi-view raw union", "multi-view largest only", "single view",
-              "corrupted DBSCAN", "corrupted raw union")
+CONDITIONS = (
+    "multi-view DBSCAN",
+    "multi-view raw union",
+    "multi-view largest only",
+    "single view",
+    "corrupted DBSCAN",
+    "corrupted raw union",
+)
 
 
 def _iou(region, rec, gt):
@@ -63,8 +69,11 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
         up = invert(s.T_world_camera)[:3, :3] @ np.array([0.0, 0.0, 1.0])
         tool = s.acceptable_tools()[0]
         tgt = s.target
-        jobs = [(tool["object_id"], tool["grasp_part"], ROLES[0]), (tool["object_id"], tool["function_part"], ROLES[1]),
-                (tgt.instance_id, get_task(task).targets[tgt.category], ROLES[2])]
+        jobs = [
+            (tool["object_id"], tool["grasp_part"], ROLES[0]),
+            (tool["object_id"], tool["function_part"], ROLES[1]),
+            (tgt.instance_id, get_task(task).targets[tgt.category], ROLES[2]),
+        ]
         views = {}
         rng = np.random.default_rng(i)
         for oid, part, role in jobs:
@@ -83,7 +92,9 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
             }
             sv_mask = obs.part[0] == o.part_ids[li]
             try:
-                row[CONDITIONS[3]] = single_view_region(pm, sv_mask, s.intrinsics, rec.diagonal) if sv_mask.any() else None
+                row[CONDITIONS[3]] = (
+                    single_view_region(pm, sv_mask, s.intrinsics, rec.diagonal) if sv_mask.any() else None
+                )
             except FusionError:
                 row[CONDITIONS[3]] = None
             cm = corrupt_masks(masks, rng, support=mv.result.hit)
@@ -109,8 +120,11 @@ def print_table(title: str, res: dict) -> None:
         if not any(vals):
             continue
         allv = [x for v in vals for x in v]
-        print(f"{cond:24s}" + "".join(f"{np.mean(v) if v else float('nan'):17.3f}" for v in vals)
-              + f"{np.mean(allv):9.3f}{len(allv):6d}")
+        print(
+            f"{cond:24s}"
+            + "".join(f"{np.mean(v) if v else float('nan'):17.3f}" for v in vals)
+            + f"{np.mean(allv):9.3f}{len(allv):6d}"
+        )
 
 
 def registration_study(n: int) -> tuple[list, dict]:
@@ -187,8 +201,9 @@ def naive_once(pm_, K, v_pert, observed, up) -> float:
         uu, vv = np.meshgrid(np.arange(Kv.width), np.arange(Kv.height))
         d = np.stack([(uu - Kv.cx) / Kv.fx, (vv - Kv.cy) / Kv.fy, np.ones_like(uu, float)], -1).reshape(-1, 3)
         dirs = d @ T[:3, :3].T
-        tri, ray, loc = mesh.ray.intersects_id(np.broadcast_to(T[:3, 3], dirs.shape), dirs, multiple_hits=False,
-                                               return_locations=True)
+        tri, ray, loc = mesh.ray.intersects_id(
+            np.broadcast_to(T[:3, 3], dirs.shape), dirs, multiple_hits=False, return_locations=True
+        )
         for k in range(len(tri)):  # unvectorised gathering
             if pm_.face_part[tri[k]] == spout:
                 pts.append(loc[k])
@@ -212,33 +227,55 @@ def main() -> None:
     print(f"== Region IoU on {n_scenes} scenes ({count} regions; oracle reconstruction, K = 8 views) ==")
     print_table("all objects", res)
     print_table("occluded objects (visible < 80 %)", occ)
-    mv, sv = np.mean(res[(CONDITIONS[0], ROLES[0])] + res[(CONDITIONS[0], ROLES[1])] + res[(CONDITIONS[0], ROLES[2])]), 0
+    mv, sv = (
+        np.mean(
+            res[(CONDITIONS[0], ROLES[0])] + res[(CONDITIONS[0], ROLES[1])] + res[(CONDITIONS[0], ROLES[2])]
+        ),
+        0,
+    )
     occ_mv = np.mean([x for r in ROLES for x in occ.get((CONDITIONS[0], r), [])] or [np.nan])
     occ_sv = np.mean([x for r in ROLES for x in occ.get((CONDITIONS[3], r), [])] or [np.nan])
     c_db = np.mean([x for r in ROLES for x in res[(CONDITIONS[4], r)]])
     c_raw = np.mean([x for r in ROLES for x in res[(CONDITIONS[5], r)]])
-    print(f"\ntargets: oracle mean IoU {mv:.3f} (>= 0.90: {'PASS' if mv >= 0.9 else 'FAIL'}); "
-          f"occluded multi-view - single view {occ_mv - occ_sv:+.3f} (>= +0.15: "
-          f"{'PASS' if occ_mv - occ_sv >= 0.15 else 'FAIL'}); corrupted DBSCAN - raw {c_db - c_raw:+.3f} "
-          f"(> 0: {'PASS' if c_db > c_raw else 'FAIL'})")
+    print(
+        f"\ntargets: oracle mean IoU {mv:.3f} (>= 0.90: {'PASS' if mv >= 0.9 else 'FAIL'}); "
+        f"occluded multi-view - single view {occ_mv - occ_sv:+.3f} (>= +0.15: "
+        f"{'PASS' if occ_mv - occ_sv >= 0.15 else 'FAIL'}); corrupted DBSCAN - raw {c_db - c_raw:+.3f} "
+        f"(> 0: {'PASS' if c_db > c_raw else 'FAIL'})"
+    )
 
     rows, by_cat = registration_study(n_reg)
     succ = np.mean([r[3] for r in rows])
     print(f"\n== Registration: {len(rows)} objects, perturbation <= 15 deg / 5 cm, 2 mm depth noise ==")
-    print(f"success (rot <= 3 deg mod symmetry and trans <= 5 mm): {succ:.1%} (>= 95%: {'PASS' if succ >= 0.95 else 'FAIL'})")
-    print(f"median rotation error {np.median([r[1] for r in rows]):.2f} deg, median translation error "
-          f"{np.median([r[2] for r in rows]) * 1000:.2f} mm; flagged not ok by the registrar: "
-          f"{sum(not r[4] for r in rows)}; failures by category: "
-          + (", ".join(f"{c} {sum(not x for x in v)}/{len(v)}" for c, v in sorted(by_cat.items()) if not all(v)) or "none"))
+    print(
+        f"success (rot <= 3 deg mod symmetry and trans <= 5 mm): {succ:.1%} (>= 95%: {'PASS' if succ >= 0.95 else 'FAIL'})"
+    )
+    print(
+        f"median rotation error {np.median([r[1] for r in rows]):.2f} deg, median translation error "
+        f"{np.median([r[2] for r in rows]) * 1000:.2f} mm; flagged not ok by the registrar: "
+        f"{sum(not r[4] for r in rows)}; failures by category: "
+        + (
+            ", ".join(
+                f"{c} {sum(not x for x in v)}/{len(v)}" for c, v in sorted(by_cat.items()) if not all(v)
+            )
+            or "none"
+        )
+    )
 
     setup = _speed_setup()
     ours_once(*setup)
     ours = [ours_once(*setup) for _ in range(3 if args.quick else 5)]
     naive = naive_once(*setup)
     o = float(np.median(ours))
-    print(f"\n== Speed per object: ICP + 8 views at 640x480 + back-projection + DBSCAN, {len(setup[0].faces)} faces ==")
-    print(f"ours  median {o * 1000:7.1f} ms (min {min(ours) * 1000:.1f})   target <= 250 ms: {'PASS' if o <= 0.25 else 'FAIL'}")
-    print(f"naive        {naive * 1000:7.1f} ms   speed-up {naive / o:.1f}x (>= 5x: {'PASS' if naive / o >= 5 else 'FAIL'})")
+    print(
+        f"\n== Speed per object: ICP + 8 views at 640x480 + back-projection + DBSCAN, {len(setup[0].faces)} faces =="
+    )
+    print(
+        f"ours  median {o * 1000:7.1f} ms (min {min(ours) * 1000:.1f})   target <= 250 ms: {'PASS' if o <= 0.25 else 'FAIL'}"
+    )
+    print(
+        f"naive        {naive * 1000:7.1f} ms   speed-up {naive / o:.1f}x (>= 5x: {'PASS' if naive / o >= 5 else 'FAIL'})"
+    )
     print(f"\ntotal {time.perf_counter() - t0:.1f} s")
 
 

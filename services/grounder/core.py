@@ -28,9 +28,14 @@ class MultiView:
     intrinsics: Intrinsics
 
 
-def render_views(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray | None = None,
-                 cfg: ViewConfig | None = None, vertex_colors: np.ndarray | None = None,
-                 face_part: np.ndarray | None = None) -> MultiView:
+def render_views(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    up: np.ndarray | None = None,
+    cfg: ViewConfig | None = None,
+    vertex_colors: np.ndarray | None = None,
+    face_part: np.ndarray | None = None,
+) -> MultiView:
     """Render ``cfg.n_views`` views around the mesh (vertices (V, 3) m, any frame; faces (F, 3)).
 
     ``face_part`` (F,) optional labels, rendered into ``result.part`` as label + 1 (0 = background).
@@ -54,9 +59,15 @@ def oracle_view_masks(mv: MultiView, part_index: int) -> np.ndarray:
     return mv.result.part == part_index + 1
 
 
-def corrupt_masks(masks: np.ndarray, rng: np.random.Generator, max_morph_px: int = 3, blobs_per_view: int = 2,
-                  blob_radius_px: tuple[int, int] = (6, 18), drop_views: int = 1,
-                  support: np.ndarray | None = None) -> np.ndarray:
+def corrupt_masks(
+    masks: np.ndarray,
+    rng: np.random.Generator,
+    max_morph_px: int = 3,
+    blobs_per_view: int = 2,
+    blob_radius_px: tuple[int, int] = (6, 18),
+    drop_views: int = 1,
+    support: np.ndarray | None = None,
+) -> np.ndarray:
     """Segmenter-like noise: per view random erosion/dilation, false-positive blobs (inside ``support``,
     e.g. the object's silhouette), and ``drop_views`` views with an empty mask."""
     out = np.array(masks, dtype=bool)
@@ -93,8 +104,13 @@ def point_normals(points: np.ndarray) -> np.ndarray:
     return n
 
 
-def single_view_region(point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics, object_diag: float,
-                       cfg: FusionConfig | None = None) -> Region:
+def single_view_region(
+    point_map: np.ndarray,
+    mask: np.ndarray,
+    intrinsics: Intrinsics,
+    object_diag: float,
+    cfg: FusionConfig | None = None,
+) -> Region:
     """The "w/o multi-view" ablation: the part mask of the observation, back-projected through the observed
     depth (point_map (H, W, 3), camera frame), then DBSCAN. Area from the pixels' surface footprints."""
     m = check_mask(mask, point_map.shape[:2])

@@ -41,7 +41,9 @@ def backproject(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarra
     """
     masks = np.asarray(masks)
     if masks.shape != views.triangle.shape:
-        raise InvalidInputError("masks", f"shape {masks.shape} does not match the views {views.triangle.shape}")
+        raise InvalidInputError(
+            "masks", f"shape {masks.shape} does not match the views {views.triangle.shape}"
+        )
     sel = masks.astype(bool) & (views.triangle >= 0)
     k, ys, xs = np.nonzero(sel)
     tri = views.triangle[k, ys, xs].astype(np.int64)
@@ -51,8 +53,9 @@ def backproject(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarra
     return pts, renderer.face_normals[tri], tri, k
 
 
-def largest_cluster(points: np.ndarray, eps: float, min_samples: int = 3,
-                    min_ratio: float = 1.0) -> tuple[np.ndarray, int]:
+def largest_cluster(
+    points: np.ndarray, eps: float, min_samples: int = 3, min_ratio: float = 1.0
+) -> tuple[np.ndarray, int]:
     """(N,) bool of the points in the largest DBSCAN cluster (plus any cluster with at least ``min_ratio``
     of its points), and the number of clusters found.
 
@@ -80,23 +83,32 @@ def largest_cluster(points: np.ndarray, eps: float, min_samples: int = 3,
     return np.isin(labels[inverse], keep), int(labels.max() + 1)
 
 
-def make_region(points: np.ndarray, normals: np.ndarray, triangle_ids: np.ndarray, face_areas: np.ndarray | None,
-                stats: dict) -> Region:
+def make_region(
+    points: np.ndarray,
+    normals: np.ndarray,
+    triangle_ids: np.ndarray,
+    face_areas: np.ndarray | None,
+    stats: dict,
+) -> Region:
     """Assemble a Region (centroid, OBB, area) from its points; ``face_areas`` indexes ``triangle_ids``."""
     tri = np.unique(triangle_ids) if len(triangle_ids) else np.zeros(0, np.int64)
-    area = float(face_areas[tri].sum()) if face_areas is not None and len(tri) else float(stats.get("area", 0.0))
+    area = (
+        float(face_areas[tri].sum()) if face_areas is not None and len(tri) else float(stats.get("area", 0.0))
+    )
     n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     return Region(points, n, tri, points.mean(axis=0), OBB.from_points(points), area, stats)
 
 
-def fuse(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg: FusionConfig | None = None) -> Region:
+def fuse(
+    renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg: FusionConfig | None = None
+) -> Region:
     """Back-project ``masks`` (K, H, W) onto the rendered mesh, union, DBSCAN, keep the largest cluster."""
     cfg = cfg or FusionConfig()
     pts, nrm, tri, view = backproject(renderer, views, masks)
     if len(pts) == 0:
         raise FusionError("masks", "no masked pixel hits the mesh in any view")
     diag = float(np.linalg.norm(renderer.vertices.max(0) - renderer.vertices.min(0)))
-    stats = {"raw_points": len(pts), "views_used": int(len(np.unique(view))), "clusters": 1}
+    stats = {"raw_points": len(pts), "views_used": len(np.unique(view)), "clusters": 1}
     if cfg.dbscan:
         keep, n_clusters = largest_cluster(pts, cfg.eps_rel * diag, cfg.min_samples, cfg.min_cluster_ratio)
         if not keep.any():
@@ -109,8 +121,13 @@ def fuse(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg:
     return make_region(pts, nrm, tri, areas, stats)
 
 
-def fuse_points(points: np.ndarray, normals: np.ndarray, object_diag: float, pixel_area: np.ndarray | None = None,
-                cfg: FusionConfig | None = None) -> Region:
+def fuse_points(
+    points: np.ndarray,
+    normals: np.ndarray,
+    object_diag: float,
+    pixel_area: np.ndarray | None = None,
+    cfg: FusionConfig | None = None,
+) -> Region:
     """Single-view ablation: DBSCAN on observed (back-projected depth) points of one part mask."""
     cfg = cfg or FusionConfig()
     ok = np.isfinite(points).all(axis=1)

@@ -23,8 +23,9 @@ def _symmetry_rotations(symmetry: str | None) -> list[np.ndarray]:
     raise ValueError(f"unknown symmetry {symmetry!r}")
 
 
-def pose_error(E: np.ndarray, T_camera_object: np.ndarray, object_vertices: np.ndarray,
-               symmetry: str | None = None) -> tuple[float, float]:
+def pose_error(
+    E: np.ndarray, T_camera_object: np.ndarray, object_vertices: np.ndarray, symmetry: str | None = None
+) -> tuple[float, float]:
     """Residual of a correction ``E`` (4, 4, camera frame) that should be the identity.
 
     Returns (rotation error in degrees, modulo the object's proper symmetries; translation error of the

@@ -66,8 +66,9 @@ class Crop:
         return p[np.isfinite(p).all(axis=1)]
 
 
-def masked_crop(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics,
-                margin: int = 8) -> Crop:
+def masked_crop(
+    rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics, margin: int = 8
+) -> Crop:
     """Crop RGB-D to the mask's bounding box (plus ``margin`` px); raise if no masked pixel has depth."""
     rgb = np.asarray(rgb)
     H, W = intrinsics.height, intrinsics.width
@@ -84,11 +85,23 @@ def masked_crop(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, intrinsics
     x1, y1 = min(W, xs.max() + 1 + margin), min(H, ys.max() + 1 + margin)
     pts = depth_to_points(np.nan_to_num(d, nan=0.0), intrinsics)
     pts[~m] = np.nan
-    crop_intr = Intrinsics(fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx - x0, cy=intrinsics.cy - y0,
-                           width=x1 - x0, height=y1 - y0)
+    crop_intr = Intrinsics(
+        fx=intrinsics.fx,
+        fy=intrinsics.fy,
+        cx=intrinsics.cx - x0,
+        cy=intrinsics.cy - y0,
+        width=x1 - x0,
+        height=y1 - y0,
+    )
     dc = np.where(m, d, np.nan)
-    return Crop(rgb[y0:y1, x0:x1].copy(), dc[y0:y1, x0:x1], m[y0:y1, x0:x1], pts[y0:y1, x0:x1], (x0, y0, x1, y1),
-                crop_intr)
+    return Crop(
+        rgb[y0:y1, x0:x1].copy(),
+        dc[y0:y1, x0:x1],
+        m[y0:y1, x0:x1],
+        pts[y0:y1, x0:x1],
+        (x0, y0, x1, y1),
+        crop_intr,
+    )
 
 
 def to_world(points_cam: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:

@@ -50,7 +50,11 @@ class OBB:
         return OBB(transform_points(T, self.center), T[:3, :3] @ self.rotation, self.extents.copy())
 
     def to_dict(self) -> dict:
-        return {"center": self.center.tolist(), "rotation": self.rotation.tolist(), "extents": self.extents.tolist()}
+        return {
+            "center": self.center.tolist(),
+            "rotation": self.rotation.tolist(),
+            "extents": self.extents.tolist(),
+        }
 
 
 @dataclass
@@ -86,7 +90,9 @@ class Region:
         return n / max(np.linalg.norm(n), 1e-12)
 
 
-def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def sample_surface(
+    vertices: np.ndarray, faces: np.ndarray, n: int, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Area-uniform surface samples: (n, 3) points and (n,) face index, deterministic per seed."""
     v = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
@@ -98,9 +104,16 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, seed: int = 
     return np.einsum("ki,kic->kc", w, v[fi]), fi
 
 
-def region_iou(pred_points: np.ndarray, gt_vertices: np.ndarray, gt_faces: np.ndarray, gt_face_mask: np.ndarray,
-               tol: float = 0.003, n_samples: int = 20000, pred_normals: np.ndarray | None = None,
-               min_normal_dot: float = 0.3) -> float:
+def region_iou(
+    pred_points: np.ndarray,
+    gt_vertices: np.ndarray,
+    gt_faces: np.ndarray,
+    gt_face_mask: np.ndarray,
+    tol: float = 0.003,
+    n_samples: int = 20000,
+    pred_normals: np.ndarray | None = None,
+    min_normal_dot: float = 0.3,
+) -> float:
     """Area-weighted IoU of a predicted region against ground-truth part faces (same frame, metres).
 
     The GT surface is sampled area-uniformly; a sample is *true* if its face is in the part and

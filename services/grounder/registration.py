@@ -21,9 +21,9 @@ from services.common.render import RaycastRenderer, RenderMesh
 
 @dataclass(frozen=True)
 class RegistrationConfig:
-    voxel_rel: float = 0.01  # finest voxel as a fraction of the mesh's bounding-box diagonal
-    voxel_min: float = 0.0015  # m
-    scales: tuple[float, ...] = (4.0, 2.0, 1.0)
+    voxel_rel: float = 0.006  # finest voxel as a fraction of the mesh's bounding-box diagonal
+    voxel_min: float = 0.001  # m
+    scales: tuple[float, ...] = (6.0, 3.0, 1.0)
     max_iterations: tuple[int, ...] = (60, 60, 60)
     global_init: bool = True  # FPFH + RANSAC when the coarse fit is poor
     min_fitness: float = 0.5
@@ -47,17 +47,32 @@ class Registration:
     used_global_init: bool = False
 
     def to_dict(self) -> dict:
-        return {"T": self.T.tolist(), "fitness": self.fitness, "inlier_rmse": self.inlier_rmse, "ok": self.ok,
-                "reason": self.reason, "n_source": self.n_source, "n_target": self.n_target,
-                "used_global_init": self.used_global_init}
+        return {
+            "T": self.T.tolist(),
+            "fitness": self.fitness,
+            "inlier_rmse": self.inlier_rmse,
+            "ok": self.ok,
+            "reason": self.reason,
+            "n_source": self.n_source,
+            "n_target": self.n_target,
+            "used_global_init": self.used_global_init,
+        }
 
 
-def visible_points(vertices: np.ndarray, faces: np.ndarray, intrinsics: Intrinsics, stride: int = 1) -> np.ndarray:
+def visible_points(
+    vertices: np.ndarray, faces: np.ndarray, intrinsics: Intrinsics, stride: int = 1
+) -> np.ndarray:
     """(N, 3) camera-frame points of the mesh surface visible from the observing camera (identity pose)."""
     K = intrinsics
     if stride > 1:
-        K = Intrinsics(fx=K.fx / stride, fy=K.fy / stride, cx=K.cx / stride, cy=K.cy / stride,
-                       width=max(1, K.width // stride), height=max(1, K.height // stride))
+        K = Intrinsics(
+            fx=K.fx / stride,
+            fy=K.fy / stride,
+            cx=K.cx / stride,
+            cy=K.cy / stride,
+            width=max(1, K.width // stride),
+            height=max(1, K.height // stride),
+        )
     r = RaycastRenderer([RenderMesh(vertices, faces, 1)])
     out = r.render(K, [np.eye(4)])
     return out.points_world()[0][out.hit[0]]
@@ -71,8 +86,14 @@ def _pcd(points: np.ndarray, voxel: float) -> o3d.geometry.PointCloud:
     return p
 
 
-def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intrinsics: Intrinsics,
-             cfg: RegistrationConfig | None = None, seed: int = 0) -> Registration:
+def register(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    observed: np.ndarray,
+    intrinsics: Intrinsics,
+    cfg: RegistrationConfig | None = None,
+    seed: int = 0,
+) -> Registration:
     """Align the mesh (camera frame) to ``observed`` (N, 3) camera-frame points of the same object."""
     cfg = cfg or RegistrationConfig()
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -87,8 +108,15 @@ def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intr
         raise InvalidInputError("observed", f"only {len(observed)} valid observed points (need >= 10)")
     source_pts = visible_points(vertices, faces, intrinsics, cfg.render_stride)
     if len(source_pts) < 10:
-        return Registration(np.eye(4), 0.0, float("inf"), False, "mesh not visible from the camera",
-                            len(source_pts), len(observed))
+        return Registration(
+            np.eye(4),
+            0.0,
+            float("inf"),
+            False,
+            "mesh not visible from the camera",
+            len(source_pts),
+            len(observed),
+        )
     diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
     voxel = max(cfg.voxel_min, cfg.voxel_rel * diag)
     o3d.utility.random.seed(int(seed))
@@ -106,15 +134,26 @@ def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intr
         fs = o3d.pipelines.registration.compute_fpfh_feature(src_c, feat)
         ft = o3d.pipelines.registration.compute_fpfh_feature(tgt_c, feat)
         ransac = o3d.pipelines.registration.registration_ransac_based_on_feature_matching(
-            src_c, tgt_c, fs, ft, True, 1.5 * coarse,
-            o3d.pipelines.registration.TransformationEstimationPointToPoint(False), 3,
-            [o3d.pipelines.registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-             o3d.pipelines.registration.CorrespondenceCheckerBasedOnDistance(1.5 * coarse)],
+            src_c,
+            tgt_c,
+            fs,
+            ft,
+            True,
+            1.5 * coarse,
+            o3d.pipelines.registration.TransformationEstimationPointToPoint(False),
+            3,
+            [
+                o3d.pipelines.registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                o3d.pipelines.registration.CorrespondenceCheckerBasedOnDistance(1.5 * coarse),
+            ],
             o3d.pipelines.registration.RANSACConvergenceCriteria(20000, 0.999),
         )
-        cand = o3d.pipelines.registration.registration_icp(src_c, tgt_c, 2.0 * coarse, ransac.transformation,
-                                                           p2p0, crit)
-        if cand.fitness > first.fitness or (cand.fitness == first.fitness and cand.inlier_rmse < first.inlier_rmse):
+        cand = o3d.pipelines.registration.registration_icp(
+            src_c, tgt_c, 2.0 * coarse, ransac.transformation, p2p0, crit
+        )
+        if cand.fitness > first.fitness or (
+            cand.fitness == first.fitness and cand.inlier_rmse < first.inlier_rmse
+        ):
             first, used_global = cand, True
     T = first.transformation
     result = first
@@ -131,6 +170,19 @@ def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intr
             plane = o3d.pipelines.registration.registration_icp(src, tgt, 2.0 * v, T, p2p, crit)
         result = plane
         T = result.transformation
+    # Final polish: generalized ICP (plane-to-plane) at the finest scale, kept only if it fits better.
+    v = cfg.scales[-1] * voxel
+    src, tgt = _pcd(source_pts, v), _pcd(observed, v)
+    gicp = o3d.pipelines.registration.registration_generalized_icp(
+        src,
+        tgt,
+        2.0 * v,
+        T,
+        o3d.pipelines.registration.TransformationEstimationForGeneralizedICP(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30),
+    )
+    if gicp.fitness >= result.fitness and gicp.inlier_rmse <= result.inlier_rmse * 1.05:
+        result, T = gicp, gicp.transformation
     T = np.asarray(T)
     reason = None
     shift = float(np.linalg.norm(T[:3, :3] @ source_pts.mean(0) + T[:3, 3] - source_pts.mean(0)))
@@ -139,8 +191,18 @@ def register(vertices: np.ndarray, faces: np.ndarray, observed: np.ndarray, intr
     elif result.fitness < cfg.min_fitness:
         reason = f"fitness {result.fitness:.2f} < {cfg.min_fitness}"
     elif result.inlier_rmse > cfg.max_rmse_voxels * voxel:
-        reason = f"inlier RMSE {result.inlier_rmse * 1000:.1f} mm > {cfg.max_rmse_voxels * voxel * 1000:.1f} mm"
+        reason = (
+            f"inlier RMSE {result.inlier_rmse * 1000:.1f} mm > {cfg.max_rmse_voxels * voxel * 1000:.1f} mm"
+        )
     elif shift > cfg.max_correction_rel * diag:
         reason = f"correction moves the mesh {shift:.3f} m (> {cfg.max_correction_rel} x its size)"
-    return Registration(T, float(result.fitness), float(result.inlier_rmse), reason is None, reason,
-                        len(source_pts), len(observed), used_global)
+    return Registration(
+        T,
+        float(result.fitness),
+        float(result.inlier_rmse),
+        reason is None,
+        reason,
+        len(source_pts),
+        len(observed),
+        used_global,
+    )

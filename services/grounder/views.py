@@ -35,8 +35,9 @@ class ViewConfig:
         return Intrinsics.from_fov(self.width, self.height, self.fov_x_deg)
 
 
-def view_poses(center: np.ndarray, radius: float, up: np.ndarray | None = None,
-               cfg: ViewConfig | None = None) -> list[np.ndarray]:
+def view_poses(
+    center: np.ndarray, radius: float, up: np.ndarray | None = None, cfg: ViewConfig | None = None
+) -> list[np.ndarray]:
     """``cfg.n_views`` poses T_frame_camera looking at ``center`` (m) from around a sphere of ``radius``."""
     cfg = cfg or ViewConfig()
     if cfg.n_views < 1:

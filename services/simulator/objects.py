@@ -113,9 +113,27 @@ CATEGORIES: dict[str, Category] = {}
 # Proper rotational symmetries (object frame) that make a pose ambiguous, for pose-error metrics:
 # "z"/"x": continuous about that axis; "z2": 180° about z; "d2": 180° about x, y and z; "full": any.
 SYMMETRIES = {
-    "plate": "z", "bowl": "z", "cup": "z", "bottle": "z", "jar": "z", "can": "z", "cake": "z", "ring": "z",
-    "funnel": "z", "peg": "z", "ball": "full", "sponge": "d2", "block": "d2", "brick": "d2", "ruler": "d2",
-    "box": "z2", "dough": "z2", "bread": "z2", "stick": "x", "chopstick": "x", "rolling pin": "x",
+    "plate": "z",
+    "bowl": "z",
+    "cup": "z",
+    "bottle": "z",
+    "jar": "z",
+    "can": "z",
+    "cake": "z",
+    "ring": "z",
+    "funnel": "z",
+    "peg": "z",
+    "ball": "full",
+    "sponge": "d2",
+    "block": "d2",
+    "brick": "d2",
+    "ruler": "d2",
+    "box": "z2",
+    "dough": "z2",
+    "bread": "z2",
+    "stick": "x",
+    "chopstick": "x",
+    "rolling pin": "x",
 }
 
 
@@ -131,8 +149,9 @@ def category(
     def deco(fn: Callable[[Builder, np.random.Generator], None]) -> Callable:
         if name in CATEGORIES:
             raise ValueError(f"duplicate category {name}")
-        CATEGORIES[name] = Category(name, tuple(parts), material, density, fn, tuple(synonyms),
-                                    SYMMETRIES.get(name))
+        CATEGORIES[name] = Category(
+            name, tuple(parts), material, density, fn, tuple(synonyms), SYMMETRIES.get(name)
+        )
         return fn
 
     return deco

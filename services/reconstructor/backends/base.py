@@ -43,7 +43,9 @@ class Reconstruction:
 
     def transformed(self, T: np.ndarray) -> Reconstruction:
         v = self.vertices @ T[:3, :3].T + T[:3, 3]
-        return Reconstruction(v, self.faces, self.backend, dict(self.metadata), self.face_part, self.part_names)
+        return Reconstruction(
+            v, self.faces, self.backend, dict(self.metadata), self.face_part, self.part_names
+        )
 
 
 @runtime_checkable
@@ -53,5 +55,6 @@ class Reconstructor(Protocol):
 
     name: str
 
-    def reconstruct(self, rgb: np.ndarray, point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics,
-                    seed: int = 0) -> Reconstruction: ...
+    def reconstruct(
+        self, rgb: np.ndarray, point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics, seed: int = 0
+    ) -> Reconstruction: ...

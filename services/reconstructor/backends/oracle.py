@@ -14,8 +14,9 @@ from services.common.errors import InvalidInputError
 from services.reconstructor.backends.base import Reconstruction
 
 
-def random_perturbation(rng: np.random.Generator, max_rot_deg: float, max_trans: float,
-                        center: np.ndarray) -> np.ndarray:
+def random_perturbation(
+    rng: np.random.Generator, max_rot_deg: float, max_trans: float, center: np.ndarray
+) -> np.ndarray:
     """(4, 4) rigid transform: rotation ≤ ``max_rot_deg`` about a random axis through ``center`` and a
     translation ≤ ``max_trans`` (m) in a random direction (both magnitudes uniform)."""
     axis = rng.normal(size=3)
@@ -35,21 +36,36 @@ class OracleReconstructor:
 
     name = "oracle"
 
-    def __init__(self, objects: dict[int, tuple], instance: np.ndarray, T_world_camera: np.ndarray,
-                 max_rot_deg: float = 0.0, max_trans: float = 0.0) -> None:
+    def __init__(
+        self,
+        objects: dict[int, tuple],
+        instance: np.ndarray,
+        T_world_camera: np.ndarray,
+        max_rot_deg: float = 0.0,
+        max_trans: float = 0.0,
+    ) -> None:
         self.objects, self.instance = objects, np.asarray(instance)
         self.T_camera_world = invert(np.asarray(T_world_camera, dtype=np.float64))
         self.max_rot_deg, self.max_trans = max_rot_deg, max_trans
 
     @classmethod
-    def from_scene(cls, scene, **kw) -> OracleReconstructor:  # noqa: ANN001 - services.simulator.scene.Scene
+    def from_scene(cls, scene, **kw) -> OracleReconstructor:
         """Build from a sampled :class:`~services.simulator.scene.Scene` (renders its instance image)."""
-        objs = {o.instance_id: (o.mesh.vertices, o.mesh.faces, o.mesh.face_part, o.mesh.part_names,
-                                o.T_world_object) for o in scene.objects}
+        objs = {
+            o.instance_id: (
+                o.mesh.vertices,
+                o.mesh.faces,
+                o.mesh.face_part,
+                o.mesh.part_names,
+                o.T_world_object,
+            )
+            for o in scene.objects
+        }
         return cls(objs, scene.render().instance[0], scene.T_world_camera, **kw)
 
-    def reconstruct(self, rgb: np.ndarray, point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics,
-                    seed: int = 0) -> Reconstruction:
+    def reconstruct(
+        self, rgb: np.ndarray, point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics, seed: int = 0
+    ) -> Reconstruction:
         m = np.asarray(mask, bool)
         if m.shape != self.instance.shape:
             raise InvalidInputError("mask", f"shape {m.shape} does not match the scene {self.instance.shape}")
@@ -62,7 +78,9 @@ class OracleReconstructor:
         v = transform_points(self.T_camera_world @ T_wo, verts)
         meta = {"oracle": True, "instance_id": inst, "perturbation": None}
         if self.max_rot_deg > 0 or self.max_trans > 0:
-            P = random_perturbation(np.random.default_rng(seed), self.max_rot_deg, self.max_trans, v.mean(axis=0))
+            P = random_perturbation(
+                np.random.default_rng(seed), self.max_rot_deg, self.max_trans, v.mean(axis=0)
+            )
             v = transform_points(P, v)
             meta["perturbation"] = P.tolist()
         return Reconstruction(v, faces, self.name, meta, np.asarray(face_part), list(names))

@@ -201,7 +201,7 @@ def naive_once(pm_, K, v_pert, observed, up) -> float:
         uu, vv = np.meshgrid(np.arange(Kv.width), np.arange(Kv.height))
         d = np.stack([(uu - Kv.cx) / Kv.fx, (vv - Kv.cy) / Kv.fy, np.ones_like(uu, float)], -1).reshape(-1, 3)
         dirs = d @ T[:3, :3].T
-        tri, ray, loc = mesh.ray.intersects_id(
+        tri, _ray, loc = mesh.ray.intersects_id(
             np.broadcast_to(T[:3, 3], dirs.shape), dirs, multiple_hits=False, return_locations=True
         )
         for k in range(len(tri)):  # unvectorised gathering
@@ -227,7 +227,7 @@ def main() -> None:
     print(f"== Region IoU on {n_scenes} scenes ({count} regions; oracle reconstruction, K = 8 views) ==")
     print_table("all objects", res)
     print_table("occluded objects (visible < 80 %)", occ)
-    mv, sv = (
+    mv, _sv = (
         np.mean(
             res[(CONDITIONS[0], ROLES[0])] + res[(CONDITIONS[0], ROLES[1])] + res[(CONDITIONS[0], ROLES[2])]
         ),

@@ -35,7 +35,7 @@ class OBB:
             R = np.asarray(box.R).copy()
         except (ValueError, RuntimeError, QhullError):
             c0 = p.mean(axis=0)
-            _, _, vt = np.linalg.svd(p - c0, full_matrices=True)
+            _, _, vt = np.linalg.svd(p - c0, full_matrices=False)
             R = vt.T
         local = p @ R
         lo, hi = local.min(0), local.max(0)

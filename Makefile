@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-EXTRAS ?= simulator,gateway,dev
+EXTRAS ?= simulator,grounder,reconstructor,gateway,dev
 DEMO_DIR ?= out/scene-cut-3
 
 .PHONY: install demo test lint bench clean
@@ -26,6 +26,7 @@ test: install
 
 bench: install
 	$(BIN)/python bench/render.py
+	$(BIN)/python bench/grounding.py --quick
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

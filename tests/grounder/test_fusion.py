@@ -65,8 +65,14 @@ def test_dbscan_beats_the_raw_union_on_corrupted_masks():
     m, part = _labelled_box()
     mv = render_views(m.vertices, m.faces, np.array([0.0, 0.0, 1.0]), face_part=part)
     masks = oracle_view_masks(mv, 1)
-    bad = corrupt_masks(masks, np.random.default_rng(3), max_morph_px=0, blobs_per_view=2, drop_views=0,
-                        support=mv.result.hit & ~masks)
+    bad = corrupt_masks(
+        masks,
+        np.random.default_rng(3),
+        max_morph_px=0,
+        blobs_per_view=2,
+        drop_views=0,
+        support=mv.result.hit & ~masks,
+    )
     db = fuse(mv.renderer, mv.result, bad)
     raw = fuse(mv.renderer, mv.result, bad, FusionConfig(dbscan=False))
     iou = [region_iou(r.points, m.vertices, m.faces, part == 1, pred_normals=r.normals) for r in (db, raw)]

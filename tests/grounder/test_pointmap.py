@@ -53,7 +53,11 @@ def test_world_transform():
     ],
 )
 def test_bad_inputs_name_the_field(kwargs, field):
-    args = {"rgb": np.zeros((48, 64, 3), np.uint8), "depth": np.ones((48, 64)), "mask": np.ones((48, 64), bool)}
+    args = {
+        "rgb": np.zeros((48, 64, 3), np.uint8),
+        "depth": np.ones((48, 64)),
+        "mask": np.ones((48, 64), bool),
+    }
     args.update(kwargs)
     with pytest.raises(InvalidInputError) as e:
         masked_crop(args["rgb"], args["depth"], args["mask"], K)

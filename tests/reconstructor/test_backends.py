@@ -1,0 +1,105 @@
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from services.common.errors import InvalidInputError
+from services.grounder.pointmap import point_map
+from services.reconstructor.backends.base import Reconstruction, Reconstructor
+from services.reconstructor.backends.classical import ClassicalReconstructor
+from services.reconstructor.backends.oracle import OracleReconstructor
+from services.reconstructor.backends.sam3d import (
+    GLB_Y_UP_FROM_Z_UP,
+    local_to_opencv_camera,
+    pose_matrix,
+    to_pytorch3d_pointmap,
+)
+from services.simulator.scene import sample_scene
+
+
+@pytest.fixture(scope="module")
+def observed():
+    s = sample_scene("cut", 3)
+    obs = s.render()
+    return s, obs, point_map(obs.depth[0], s.intrinsics)
+
+
+def test_pytorch3d_pointmap_flips_x_and_y_and_marks_missing_nan():
+    pm = np.array([[[0.1, -0.2, 0.5], [np.nan, np.nan, np.nan]], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]])
+    out = to_pytorch3d_pointmap(pm)
+    np.testing.assert_allclose(out[0, 0], [-0.1, 0.2, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(out[1, 1], [-1.0, -2.0, 3.0])
+    assert np.isnan(out[0, 1]).all() and np.isnan(out[1, 0]).all()  # NaN and z = 0 are missing
+    with pytest.raises(InvalidInputError, match="point_map"):
+        to_pytorch3d_pointmap(np.zeros((4, 4)))
+
+
+def test_pose_application_matches_a_hand_built_similarity():
+    rng = np.random.default_rng(0)
+    R = Rotation.from_rotvec([0.3, -0.5, 0.2])
+    x, y, z, w = R.as_quat()
+    v = rng.normal(size=(50, 3))
+    t, s = np.array([0.1, -0.05, 0.7]), 0.25
+    cam = local_to_opencv_camera(v, [w, x, y, z], t, s)
+    expected = (s * v @ R.as_matrix().T + t) * [-1, -1, 1]
+    np.testing.assert_allclose(cam, expected, atol=1e-12)
+    # The GLB variant undoes the z-up → y-up export rotation first.
+    glb = v @ GLB_Y_UP_FROM_Z_UP.T
+    np.testing.assert_allclose(
+        local_to_opencv_camera(glb, [w, x, y, z], t, s, from_glb=True), expected, atol=1e-12
+    )
+    np.testing.assert_allclose(GLB_Y_UP_FROM_Z_UP @ [0, 0, 1], [0, 1, 0])  # z-up becomes y-up
+
+
+def test_pose_rejects_bad_model_outputs():
+    with pytest.raises(InvalidInputError, match="scale"):
+        pose_matrix([1, 0, 0, 0], [0, 0, 0], [1.0, 2.0, 1.0])
+    with pytest.raises(InvalidInputError, match="rotation"):
+        pose_matrix([0, 0, 0, 0], [0, 0, 0], 1.0)
+    with pytest.raises(InvalidInputError, match="translation"):
+        pose_matrix([1, 0, 0, 0], [0, np.nan, 0], 1.0)
+
+
+def test_oracle_returns_the_true_mesh_in_the_camera_frame_and_says_so(observed):
+    s, obs, pm = observed
+    orc = OracleReconstructor.from_scene(s)
+    assert isinstance(orc, Reconstructor)
+    o = s.objects[1]
+    rec = orc.reconstruct(obs.rgb[0], pm, obs.instance[0] == o.instance_id, s.intrinsics)
+    assert rec.metadata["oracle"] is True and rec.metadata["instance_id"] == o.instance_id
+    # The observed points lie on the returned mesh.
+    pts = pm[obs.instance[0] == o.instance_id]
+    _, d, _ = trimesh.proximity.closest_point(
+        trimesh.Trimesh(rec.vertices, rec.faces, process=False), pts[::9]
+    )
+    assert d.max() < 1e-3
+    pert = OracleReconstructor.from_scene(s, max_rot_deg=10, max_trans=0.02).reconstruct(
+        obs.rgb[0], pm, obs.instance[0] == o.instance_id, s.intrinsics, seed=4
+    )
+    assert pert.metadata["perturbation"] is not None and not np.allclose(pert.vertices, rec.vertices)
+    with pytest.raises(InvalidInputError, match="mask"):
+        orc.reconstruct(obs.rgb[0], pm, np.zeros_like(obs.instance[0], bool), s.intrinsics)
+
+
+def test_classical_mesh_covers_the_observed_surface_and_reaches_the_table(observed):
+    s, obs, pm = observed
+    o = s.objects[0]
+    mask = obs.instance[0] == o.instance_id
+    rec = ClassicalReconstructor().reconstruct(obs.rgb[0], pm, mask, s.intrinsics)
+    assert isinstance(rec, Reconstruction) and rec.metadata["oracle"] is False
+    assert rec.metadata["support_plane"] is not None
+    pts = pm[mask]
+    pts = pts[np.isfinite(pts).all(1)]
+    _, d, _ = trimesh.proximity.closest_point(
+        trimesh.Trimesh(rec.vertices, rec.faces, process=False), pts[::7]
+    )
+    assert np.median(d) < 0.003
+    n, dd = np.array(rec.metadata["support_plane"][:3]), rec.metadata["support_plane"][3]
+    assert (rec.vertices @ n + dd).min() < 0.006  # extruded down to the table plane
+    with pytest.raises(InvalidInputError, match="mask"):
+        ClassicalReconstructor().reconstruct(obs.rgb[0], pm, np.zeros_like(mask), s.intrinsics)
+
+
+def test_reconstruction_rejects_a_mesh_without_faces():
+    with pytest.raises(InvalidInputError, match="faces"):
+        Reconstruction(np.zeros((3, 3)), np.zeros((0, 3), int), "x")

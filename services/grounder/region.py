@@ -21,7 +21,7 @@ class OBB:
     extents: np.ndarray
 
     @classmethod
-    def from_points(cls, points: np.ndarray, max_hull: int = 400) -> OBB:
+    def from_points(cls, points: np.ndarray, max_hull: int = 160) -> OBB:
         """Minimal-volume OBB axes (open3d) of ≤ ``max_hull`` convex-hull vertices, extents exact over all
         points. Flat or tiny inputs fall back to a PCA box. Deterministic for a given point set."""
         p = np.asarray(points, dtype=np.float64)

@@ -36,7 +36,7 @@ def test_backprojected_points_are_exact_surface_points_of_the_masked_part():
     m, part = _labelled_box()
     mv = render_views(m.vertices, m.faces, np.array([0.0, 0.0, 1.0]), face_part=part)
     masks = oracle_view_masks(mv, 1)
-    pts, nrm, tri, view = backproject(mv.renderer, mv.result, masks)
+    pts, nrm, tri, _view = backproject(mv.renderer, mv.result, masks)
     assert len(pts) > 1000
     np.testing.assert_allclose(pts[:, 0], 0.1, atol=1e-9)  # on the plane x = 0.1
     assert np.all(np.abs(pts[:, 1]) <= 0.05 + 1e-9) and np.all(np.abs(pts[:, 2]) <= 0.025 + 1e-9)

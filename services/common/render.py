@@ -80,13 +80,27 @@ class RenderResult:
         depth: np.ndarray,
         triangle: np.ndarray,
         bary: np.ndarray,
-        instance: np.ndarray,
-        part: np.ndarray,
     ) -> None:
         self._renderer, self._intrinsics, self._poses = renderer, intrinsics, poses
-        self.depth, self.triangle, self.bary, self.instance, self.part = depth, triangle, bary, instance, part
+        self.depth, self.triangle, self.bary = depth, triangle, bary
         self._normal: np.ndarray | None = None
         self._rgb: np.ndarray | None = None
+        self._instance: np.ndarray | None = None
+        self._part: np.ndarray | None = None
+
+    @property
+    def instance(self) -> np.ndarray:
+        """(N, H, W) int32 instance ids (0 = none), gathered on first access."""
+        if self._instance is None:
+            self._instance = self._renderer._face_instance_bg[self.triangle]
+        return self._instance
+
+    @property
+    def part(self) -> np.ndarray:
+        """(N, H, W) int32 part ids (0 = none), gathered on first access."""
+        if self._part is None:
+            self._part = self._renderer._face_part_bg[self.triangle]
+        return self._part
 
     @property
     def hit(self) -> np.ndarray:
@@ -201,7 +215,9 @@ class RaycastRenderer:
         self._face_part_bg = np.append(self.face_part, np.int32(0))
         v = self.vertices[self.faces]
         n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-        self.face_normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-18)
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        self.face_areas = 0.5 * norm[:, 0]  # (F,) m²
+        self.face_normals = n / np.maximum(norm, 1e-18)
         self.face_normals32 = self.face_normals.astype(np.float32)
         self.colors32 = self.vertex_colors.astype(np.float32)
         self.background = np.asarray(background, dtype=np.uint8)
@@ -240,6 +256,4 @@ class RaycastRenderer:
         depth = out["t_hit"].numpy()
         depth[tri < 0] = 0.0
         bary = out["primitive_uvs"].numpy()  # (0, 0) on a miss
-        return RenderResult(
-            self, intrinsics, poses, depth, tri, bary, self._face_instance_bg[tri], self._face_part_bg[tri]
-        )
+        return RenderResult(self, intrinsics, poses, depth, tri, bary)

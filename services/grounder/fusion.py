@@ -116,9 +116,7 @@ def fuse(
         pts, nrm, tri = pts[keep], nrm[keep], tri[keep]
         stats["clusters"] = n_clusters
     stats["points"] = len(pts)
-    v = renderer.vertices[renderer.faces]
-    areas = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
-    return make_region(pts, nrm, tri, areas, stats)
+    return make_region(pts, nrm, tri, renderer.face_areas, stats)
 
 
 def fuse_points(

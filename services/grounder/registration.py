@@ -160,6 +160,7 @@ def register(
     # Fine stages: point-to-plane converges fast but can slide along flat objects; point-to-point is the
     # fallback when the plane metric drifts away from the coarse solution or loses inliers.
     p2p = o3d.pipelines.registration.TransformationEstimationPointToPoint(False)
+    src, tgt = src_c, tgt_c
     for scale, iters in zip(cfg.scales[1:], cfg.max_iterations[1:], strict=True):
         v = scale * voxel
         src, tgt = _pcd(source_pts, v), _pcd(observed, v)
@@ -172,7 +173,6 @@ def register(
         T = result.transformation
     # Final polish: generalized ICP (plane-to-plane) at the finest scale, kept only if it fits better.
     v = cfg.scales[-1] * voxel
-    src, tgt = _pcd(source_pts, v), _pcd(observed, v)
     gicp = o3d.pipelines.registration.registration_generalized_icp(
         src,
         tgt,

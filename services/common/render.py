@@ -224,6 +224,10 @@ class RaycastRenderer:
         self.ambient = float(ambient)
         light = np.asarray(light_dir_world, dtype=np.float64)
         self.light_world = light / np.linalg.norm(light)
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        self._corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(
             o3d.core.Tensor(self.vertices.astype(np.float32)),
@@ -234,6 +238,21 @@ class RaycastRenderer:
     def n_faces(self) -> int:
         return len(self.faces)
 
+    def _roi(self, intrinsics: Intrinsics, T_world_camera: np.ndarray) -> tuple[int, int, int, int]:
+        """Pixel box (x0, y0, x1, y1), x1/y1 exclusive, containing the projection of every vertex (so of every
+        triangle); the whole image when part of the meshes' bounding box lies behind the camera's plane."""
+        W, H = intrinsics.width, intrinsics.height
+        R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+        if ((self._corners - t) @ R[:, 2]).min() <= 1e-6:  # some geometry at or behind the camera plane
+            return 0, 0, W, H
+        cam = (self.vertices - t) @ R  # R^T (p − t): the exact projected extent of every vertex
+        z = cam[:, 2]
+        u = intrinsics.fx * cam[:, 0] / z + intrinsics.cx
+        v = intrinsics.fy * cam[:, 1] / z + intrinsics.cy
+        x0, x1 = int(np.clip(np.floor(u.min()) - 1, 0, W)), int(np.clip(np.ceil(u.max()) + 2, 0, W))
+        y0, y1 = int(np.clip(np.floor(v.min()) - 1, 0, H)), int(np.clip(np.ceil(v.max()) + 2, 0, H))
+        return x0, y0, x1, y1
+
     def render(
         self, intrinsics: Intrinsics, T_world_cameras: Sequence[np.ndarray] | np.ndarray
     ) -> RenderResult:
@@ -242,18 +261,40 @@ class RaycastRenderer:
         if not poses:
             raise InvalidInputError("T_world_camera", "no views requested")
         N, H, W = len(poses), intrinsics.height, intrinsics.width
-        # open3d generates pinhole rays in C++ with pixel centres at u + 0.5: shift the principal point by
-        # half a pixel so pixel (u, v) is cast through K⁻¹ [u, v, 1] (camera.py's convention, z = 1).
-        K = intrinsics.K.copy()
-        K[:2, 2] += 0.5
-        K_t = o3d.core.Tensor(K)
-        rays = np.empty((N, H, W, 6), dtype=np.float32)
-        for i, T in enumerate(poses):
-            np.copyto(rays[i], self._scene.create_rays_pinhole(K_t, o3d.core.Tensor(invert(T)), W, H).numpy())
-        out = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays))  # one batched cast of all views
-
-        tri = out["primitive_ids"].numpy().view(np.int32)  # INVALID_ID (2³²−1) reads as −1 = MISS
-        depth = out["t_hit"].numpy()
-        depth[tri < 0] = 0.0
-        bary = out["primitive_uvs"].numpy()  # (0, 0) on a miss
+        # Only pixels inside the projected bounding box of the meshes can hit: cast those (per view), one
+        # batch for all views. open3d generates pinhole rays in C++ with pixel centres at u + 0.5, so the
+        # principal point is shifted by half a pixel (pixel (u, v) → K⁻¹ [u, v, 1], z = 1, as camera.py).
+        rois = [self._roi(intrinsics, T) for T in poses]
+        chunks, spans = [], []
+        for T, (x0, y0, x1, y1) in zip(poses, rois, strict=True):
+            if x1 <= x0 or y1 <= y0:
+                spans.append(0)
+                continue
+            K = intrinsics.K.copy()
+            K[0, 2] += 0.5 - x0
+            K[1, 2] += 0.5 - y0
+            r = self._scene.create_rays_pinhole(
+                o3d.core.Tensor(K), o3d.core.Tensor(invert(T)), x1 - x0, y1 - y0
+            )
+            chunks.append(r.numpy().reshape(-1, 6))
+            spans.append(len(chunks[-1]))
+        depth = np.zeros((N, H, W), dtype=np.float32)
+        tri = np.full((N, H, W), MISS, dtype=np.int32)
+        bary = np.zeros((N, H, W, 2), dtype=np.float32)
+        if chunks:
+            rays = np.concatenate(chunks) if len(chunks) > 1 else chunks[0]
+            out = self._scene.cast_rays(o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays)))
+            prim = out["primitive_ids"].numpy().view(np.int32)  # INVALID_ID (2³²−1) reads as −1 = MISS
+            t_hit = out["t_hit"].numpy()
+            uvs = out["primitive_uvs"].numpy()
+            off = 0
+            for i, ((x0, y0, x1, y1), n) in enumerate(zip(rois, spans, strict=True)):
+                if n == 0:
+                    continue
+                h, w = y1 - y0, x1 - x0
+                sl = slice(off, off + n)
+                tri[i, y0:y1, x0:x1] = prim[sl].reshape(h, w)
+                depth[i, y0:y1, x0:x1] = np.where(prim[sl] >= 0, t_hit[sl], 0.0).reshape(h, w)
+                bary[i, y0:y1, x0:x1] = uvs[sl].reshape(h, w, 2)
+                off += n
         return RenderResult(self, intrinsics, poses, depth, tri, bary)

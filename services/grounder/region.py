@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import open3d as o3d
+import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from services.common.camera import transform_points
@@ -21,18 +21,17 @@ class OBB:
     extents: np.ndarray
 
     @classmethod
-    def from_points(cls, points: np.ndarray, max_hull: int = 160) -> OBB:
-        """Minimal-volume OBB axes (open3d) of ≤ ``max_hull`` convex-hull vertices, extents exact over all
-        points. Flat or tiny inputs fall back to a PCA box. Deterministic for a given point set."""
+    def from_points(cls, points: np.ndarray) -> OBB:
+        """Minimum-volume OBB axes (trimesh: hull faces × 2-D minimum-area rectangles) of the convex hull,
+        extents exact over all points; flat or tiny inputs fall back to a PCA box. Deterministic for a given
+        point array (the axes of near-symmetric cross-sections are inherently ambiguous)."""
         p = np.asarray(points, dtype=np.float64)
         try:
             if len(p) < 4:
                 raise ValueError("too few points")
             h = p[ConvexHull(p).vertices]
-            if len(h) > max_hull:
-                h = h[np.linspace(0, len(h) - 1, max_hull).astype(int)]
-            box = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(h)).get_minimal_oriented_bounding_box()
-            R = np.asarray(box.R).copy()
+            T, _ = trimesh.bounds.oriented_bounds(h)
+            R = np.linalg.inv(T)[:3, :3]
         except (ValueError, RuntimeError, QhullError):
             c0 = p.mean(axis=0)
             _, _, vt = np.linalg.svd(p - c0, full_matrices=False)

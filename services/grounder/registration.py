@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
-from services.common.camera import Intrinsics
+from services.common.camera import Intrinsics, pixel_rays
 from services.common.errors import InvalidInputError
 from services.common.render import RaycastRenderer, RenderMesh
 
@@ -73,17 +73,27 @@ def visible_points(
             width=max(1, K.width // stride),
             height=max(1, K.height // stride),
         )
-    r = RaycastRenderer([RenderMesh(vertices, faces, 1)])
-    out = r.render(K, [np.eye(4)])
-    return out.points_world()[0][out.hit[0]]
+    out = RaycastRenderer([RenderMesh(vertices, faces, 1)]).render(K, [np.eye(4)])
+    hit = out.hit[0]
+    return pixel_rays(K)[hit] * out.depth[0][hit, None].astype(np.float64)  # camera at the origin
 
 
-def _pcd(points: np.ndarray, voxel: float) -> o3d.geometry.PointCloud:
-    p = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    p = p.voxel_down_sample(voxel)
-    p.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=voxel * 3, max_nn=30))
-    p.orient_normals_towards_camera_location(np.zeros(3))
-    return p
+def _pyramid(points: np.ndarray, voxels: list[float]) -> list[o3d.geometry.PointCloud]:
+    """Voxel-downsampled clouds with normals for each voxel size. Normals are estimated once, on the finest
+    cloud, and averaged into the coarser ones (open3d's voxel_down_sample averages them)."""
+    fine_v = min(voxels)
+    fine = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(fine_v)
+    fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=fine_v * 3, max_nn=30))
+    fine.orient_normals_towards_camera_location(np.zeros(3))
+    out = []
+    for v in voxels:
+        if v == fine_v:
+            out.append(fine)
+            continue
+        c = fine.voxel_down_sample(v)
+        c.normalize_normals()
+        out.append(c)
+    return out
 
 
 def register(
@@ -124,7 +134,9 @@ def register(
     T[:3, 3] = observed.mean(axis=0) - source_pts.mean(axis=0)
     used_global = False
     coarse = cfg.scales[0] * voxel
-    src_c, tgt_c = _pcd(source_pts, coarse), _pcd(observed, coarse)
+    voxels = [sc * voxel for sc in cfg.scales]
+    src_pyr, tgt_pyr = _pyramid(source_pts, voxels), _pyramid(observed, voxels)
+    src_c, tgt_c = src_pyr[0], tgt_pyr[0]
     est = o3d.pipelines.registration.TransformationEstimationPointToPlane()
     crit = o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=cfg.max_iterations[0])
     p2p0 = o3d.pipelines.registration.TransformationEstimationPointToPoint(False)
@@ -161,9 +173,9 @@ def register(
     # fallback when the plane metric drifts away from the coarse solution or loses inliers.
     p2p = o3d.pipelines.registration.TransformationEstimationPointToPoint(False)
     src, tgt = src_c, tgt_c
-    for scale, iters in zip(cfg.scales[1:], cfg.max_iterations[1:], strict=True):
+    for k, (scale, iters) in enumerate(zip(cfg.scales[1:], cfg.max_iterations[1:], strict=True), start=1):
         v = scale * voxel
-        src, tgt = _pcd(source_pts, v), _pcd(observed, v)
+        src, tgt = src_pyr[k], tgt_pyr[k]
         crit = o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iters)
         plane = o3d.pipelines.registration.registration_icp(src, tgt, 2.0 * v, T, est, crit)
         moved = np.linalg.norm(np.asarray(plane.transformation)[:3, 3] - np.asarray(T)[:3, 3])

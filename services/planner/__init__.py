@@ -1,0 +1,1 @@
+"""Low-level skills (paper appendix): key poses per task from affordance regions, grasps, motion."""

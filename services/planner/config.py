@@ -1,0 +1,30 @@
+"""Planner settings: the paper's example values as defaults (metres, degrees)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class KeyPoseSettings(BaseSettings):
+    """Offsets, distances and angles of the key poses (env prefix ``PLANNER_``)."""
+
+    model_config = SettingsConfigDict(env_prefix="PLANNER_", frozen=True)
+
+    pound_offset: float = Field(0.08, gt=0, description="pre-pound gap between the function regions")
+    cut_offset: float = Field(0.05, gt=0, description="pre-cut gap between the blade and the target")
+    cut_depth: float = Field(0.03, gt=0, description="post-cut penetration of the tool into the target")
+    insert_offset: float = Field(0.06, gt=0, description="pre-insert distance between vector origins")
+    insert_distance: float = Field(0.10, gt=0, description="post-insert motion along the insertion vector")
+    lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
+    sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
+    sweep_distance: float = Field(0.15, gt=0, description="post-sweep motion along the sweep direction")
+    pour_height: float = Field(0.10, gt=0, description="pour point height above the rim")
+    pour_lateral: float = Field(
+        0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
+    )
+    pre_pour_tilt_deg: float = Field(30.0, ge=0, le=90)
+    post_pour_tilt_deg: float = Field(90.0, ge=0, le=135)
+    pour_tip_fraction: float = Field(
+        0.25, gt=0, le=1, description="share of the function region that is the spout"
+    )

@@ -1,0 +1,137 @@
+import numpy as np
+import pytest
+
+from services.common.errors import InvalidInputError
+from services.planner.config import KeyPoseSettings
+from services.planner.keyposes import cutting_vector, insertion_vector, key_poses, socket_vector
+
+S = KeyPoseSettings()
+DEG = 1.0  # tolerance on alignments, degrees
+MM = 1e-3
+
+
+def _angle(a, b):
+    a, b = np.asarray(a) / np.linalg.norm(a), np.asarray(b) / np.linalg.norm(b)
+    return np.degrees(np.arccos(np.clip(a @ b, -1, 1)))
+
+
+def _rigid(M):
+    R = M[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-9) and np.linalg.det(R) > 0
+
+
+@pytest.mark.parametrize("variant", [0, 1, 5])
+def test_pound(region, variant):
+    tool = region("hammer", "head", at=(0.45, 0.2), yaw=0.4)
+    grasp = region("hammer", "handle", at=(0.45, 0.2), yaw=0.4)
+    target = region("peg", "head", at=(0.55, -0.1))
+    plan = key_poses("pound", grasp, tool, target, S, variant)
+    nB = target.normal()
+    assert _angle(nB, [0, 0, 1]) < 5  # the peg's head faces up
+    top = (target.points @ nB).max()
+    for kp, gap in zip(plan.poses, (S.pound_offset, 0.0), strict=True):
+        _rigid(kp.M)
+        moved = tool.transformed(kp.M)
+        assert _angle(moved.normal(), -nB) < DEG
+        assert abs((moved.points @ nB).min() - top - gap) < MM
+
+
+def test_cut_regions_are_apart_before_and_intersect_after(region):
+    tool = region("knife", "blade", at=(0.4, 0.25), yaw=-0.3)
+    grasp = region("knife", "handle", at=(0.4, 0.25), yaw=-0.3)
+    target = region("cake", "frosting", at=(0.6, 0.0))
+    plan = key_poses("cut", grasp, tool, target, S)
+    o, v = cutting_vector(tool)
+    assert abs(v @ tool.obb.rotation[:, 2]) < 1e-9  # perpendicular to the shortest OBB edge
+    nB = target.normal()
+    top = (target.points @ nB).max()
+    pre, post = (tool.transformed(k.M) for k in plan.poses)
+    for k in plan.poses:
+        assert _angle(k.M[:3, :3] @ v, -nB) < DEG
+    assert abs((pre.points @ nB).min() - top - S.cut_offset) < MM  # apart by the offset
+    assert abs((post.points @ nB).min() - (top - S.cut_depth)) < MM  # blade inside the cake
+    xy = target.points[:, :2]
+    inside = (
+        np.linalg.norm(post.points[:, :2] - xy.mean(0), axis=1)
+        < np.linalg.norm(xy - xy.mean(0), axis=1).max()
+    )
+    assert inside.any() and (post.points[inside] @ nB < top).any()
+
+
+def test_lift_insertion_follows_the_socket(region):
+    tool = region("stick", "stick", at=(0.35, 0.3), yaw=0.2)
+    grasp = tool
+    target = region("mug", "handle", at=(0.6, -0.05), yaw=1.0)
+    plan = key_poses("lift", grasp, tool, target, S)
+    tip, u = insertion_vector(tool, grasp)
+    c, sv = socket_vector(target)
+    assert abs(u @ tool.obb.rotation[:, 0]) > 1 - 1e-9 and abs(sv @ target.obb.rotation[:, 2]) > 1 - 1e-9
+    pre, post, up = plan.poses
+    for k in plan.poses:
+        assert _angle(k.M[:3, :3] @ u, sv) < DEG
+    tip_pre = pre.M[:3, :3] @ tip + pre.M[:3, 3]
+    assert np.linalg.norm(tip_pre - (c - S.insert_offset * sv)) < MM
+    tip_post = post.M[:3, :3] @ tip + post.M[:3, 3]
+    assert np.linalg.norm(tip_post - tip_pre - S.insert_distance * sv) < MM
+    np.testing.assert_allclose(up.M[:3, 3] - post.M[:3, 3], [0, 0, S.lift_height], atol=1e-9)
+
+
+def test_sweep_pushes_along_the_direction(region):
+    tool = region("broom", "bristles", at=(0.4, -0.3), yaw=np.pi / 2)
+    grasp = region("broom", "handle", at=(0.4, -0.3), yaw=np.pi / 2)
+    target = region("block", "block", at=(0.55, 0.0))
+    d = np.array([0.0, 1.0, 0.0])
+    plan = key_poses("sweep", grasp, tool, target, S, sweep_direction=d)
+    ns = np.array(plan.poses[0].constraint["target_normal"])
+    assert _angle(ns, -d) < 10  # the block's face looking against the sweep direction
+    p = np.array(plan.vectors["target_point"])
+    pre, post = (tool.transformed(k.M) for k in plan.poses)
+    assert _angle(pre.normal(), -ns) < DEG
+    assert abs(((pre.points - p) @ ns).min() - S.sweep_offset) < MM
+    np.testing.assert_allclose(
+        plan.poses[1].M[:3, 3] - plan.poses[0].M[:3, 3], S.sweep_distance * d, atol=1e-9
+    )
+
+
+def test_pour_tilts_over_the_rim(region):
+    tool = region("kettle", "spout", at=(0.4, 0.3), yaw=0.5)
+    grasp = region("kettle", "handle", at=(0.4, 0.3), yaw=0.5)
+    target = region("bowl", "rim", at=(0.6, -0.1))
+    plan = key_poses("pour", grasp, tool, target, S)
+    rim = plan.vectors["rim"]
+    pt = np.array(plan.vectors["pour_point"])
+    out = np.array(plan.vectors["pour_direction"])
+    for k, tilt in zip(plan.poses, (S.pre_pour_tilt_deg, S.post_pour_tilt_deg), strict=True):
+        _rigid(k.M)
+        p = k.M[:3, :3] @ pt + k.M[:3, 3]
+        assert abs(p[2] - rim["centre"][2] - S.pour_height) < MM
+        lateral = np.linalg.norm(p[:2] - np.array(rim["centre"][:2]))
+        assert abs(lateral - S.pour_lateral * rim["radius"]) < MM
+        d = k.M[:3, :3] @ out
+        assert abs(np.degrees(np.arcsin(-d[2])) - tilt) < DEG  # tilted below horizontal
+        if tilt < 89:
+            to_centre = np.array(rim["centre"][:2]) - p[:2]
+            assert d[:2] @ to_centre > 0  # tilted towards the target
+    # The pour point is on the spout, away from the grasp.
+    assert np.linalg.norm(pt - grasp.centroid) > np.linalg.norm(tool.centroid - grasp.centroid)
+
+
+def test_variants_resample_ambiguities(region):
+    tool = region("knife", "blade")
+    a = cutting_vector(tool, 0)[1]
+    b = cutting_vector(tool, 4)[1]
+    np.testing.assert_allclose(a, -b)
+    grasp = region("knife", "handle")
+    target = region("cake", "frosting", at=(0.6, 0.0))
+    p0 = key_poses("cut", grasp, tool, target, S, 0).poses[0].M
+    p1 = key_poses("cut", grasp, tool, target, S, 1).poses[0].M
+    assert not np.allclose(p0, p1)
+
+
+def test_unknown_task_and_bad_regions():
+    with pytest.raises(InvalidInputError, match="task"):
+        key_poses("juggle", None, None, None)
+    from services.planner.keyposes import RegionGeometry
+
+    with pytest.raises(InvalidInputError, match="region.points"):
+        RegionGeometry.from_points(np.zeros((0, 3)), np.zeros((0, 3)))

@@ -41,7 +41,7 @@ def test_cut_regions_are_apart_before_and_intersect_after(region):
     grasp = region("knife", "handle", at=(0.4, 0.25), yaw=-0.3)
     target = region("cake", "frosting", at=(0.6, 0.0))
     plan = key_poses("cut", grasp, tool, target, S)
-    o, v = cutting_vector(tool)
+    _o, v = cutting_vector(tool)
     assert abs(v @ tool.obb.rotation[:, 2]) < 1e-9  # perpendicular to the shortest OBB edge
     nB = target.normal()
     top = (target.points @ nB).max()
@@ -85,7 +85,7 @@ def test_sweep_pushes_along_the_direction(region):
     ns = np.array(plan.poses[0].constraint["target_normal"])
     assert _angle(ns, -d) < 10  # the block's face looking against the sweep direction
     p = np.array(plan.vectors["target_point"])
-    pre, post = (tool.transformed(k.M) for k in plan.poses)
+    pre, _post = (tool.transformed(k.M) for k in plan.poses)
     assert _angle(pre.normal(), -ns) < DEG
     assert abs(((pre.points - p) @ ns).min() - S.sweep_offset) < MM
     np.testing.assert_allclose(
@@ -133,5 +133,5 @@ def test_unknown_task_and_bad_regions():
         key_poses("juggle", None, None, None)
     from services.planner.keyposes import RegionGeometry
 
-    with pytest.raises(InvalidInputError, match="region.points"):
+    with pytest.raises(InvalidInputError, match=r"region\.points"):
         RegionGeometry.from_points(np.zeros((0, 3)), np.zeros((0, 3)))

@@ -1,0 +1,209 @@
+"""Antipodal grasp sampling for the Franka Panda gripper inside the tool's grasp region.
+
+Gripper geometry comes from the Panda URDF (``assets/panda``): the ``panda_hand`` frame has its z axis
+along the approach (towards the fingertips) and the fingers slide along ±y; each finger opens 0–0.04 m
+(max opening 0.08 m); the finger links sit 0.0584 m along z and the grasp point (``panda_grasptarget``,
+between the fingertip pads) is 0.105 m along z. Grasps are returned as ranked ``T_world_ee`` poses of
+``panda_hand`` (what mplib plans for), with the opening width.
+
+Sampling: points of the grasp region with their outward normals n₁; a ray from each into the tool
+(along −n₁) finds the opposite surface point p₂ (normal n₂); the pair is antipodal when both normals lie
+within the friction cone of the contact line and the width fits. Approach directions are sampled about
+the contact line; each candidate is checked for collisions of the hand and open fingers with the tool and
+the rest of the scene (FCL), and scored by antipodality, approach from above and closeness to the region
+centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import open3d as o3d
+import trimesh
+from trimesh.collision import CollisionManager
+
+from services.common.errors import InvalidInputError
+
+ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
+MAX_OPENING = 0.08
+FINGER_Z = 0.0584
+TCP_Z = 0.105
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    n_points: int = 400
+    approach_samples: int = 12
+    friction_deg: float = 20.0
+    clearance: float = 0.004  # extra opening on each side
+    min_width: float = 0.002
+    max_candidates: int = 20
+    seed: int = 0
+
+
+@dataclass
+class Grasp:
+    """``T_world_ee`` (4, 4) of panda_hand; ``width`` m between the contacts; contact points (2, 3); score."""
+
+    T_world_ee: np.ndarray
+    width: float
+    contacts: np.ndarray
+    score: float
+    details: dict = field(default_factory=dict)
+
+    @property
+    def tcp(self) -> np.ndarray:
+        return self.T_world_ee[:3, :3] @ [0.0, 0.0, TCP_Z] + self.T_world_ee[:3, 3]
+
+
+class GraspSampler(Protocol):
+    """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles) → ranked grasps``."""
+
+    def sample(
+        self, tool: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, obstacles: list[trimesh.Trimesh]
+    ) -> list[Grasp]: ...
+
+
+class GripperModel:
+    """The Panda hand and fingers as collision meshes, posed for a given hand pose and opening."""
+
+    def __init__(self) -> None:
+        self.hand = trimesh.load(ASSETS / "meshes" / "hand.stl", force="mesh")
+        self.finger = trimesh.load(ASSETS / "meshes" / "finger.stl", force="mesh")
+
+    def parts(self, T_world_ee: np.ndarray, opening: float) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
+        """(mesh, transform) of hand, left and right finger for a per-finger ``opening`` (0–0.04 m)."""
+        q = float(np.clip(opening, 0.0, MAX_OPENING / 2))
+        left = np.eye(4)
+        left[:3, 3] = [0.0, q, FINGER_Z]
+        right = np.eye(4)
+        right[:3, :3] = np.diag([-1.0, -1.0, 1.0])  # rpy (0, 0, π)
+        right[:3, 3] = [0.0, -q, FINGER_Z]
+        return [(self.hand, T_world_ee), (self.finger, T_world_ee @ left), (self.finger, T_world_ee @ right)]
+
+
+def hand_pose(center: np.ndarray, closing: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    """T_world_ee of panda_hand whose grasp point is ``center`` with fingers along ``closing`` (y) and the
+    approach along ``approach`` (z, made orthogonal to y)."""
+    y = closing / np.linalg.norm(closing)
+    z = approach - (approach @ y) * y
+    z /= np.linalg.norm(z)
+    x = np.cross(y, z)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
+    T[:3, 3] = center - TCP_Z * z
+    return T
+
+
+class AntipodalSampler:
+    """The default, geometric grasp sampler (see module docstring)."""
+
+    def __init__(self, cfg: GraspConfig | None = None) -> None:
+        self.cfg = cfg or GraspConfig()
+        self.gripper = GripperModel()
+
+    def sample(
+        self,
+        tool: trimesh.Trimesh,
+        points: np.ndarray,
+        normals: np.ndarray,
+        obstacles: list[trimesh.Trimesh],
+        table_height: float | None = 0.0,
+    ) -> list[Grasp]:
+        cfg = self.cfg
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        if len(points) == 0:
+            raise InvalidInputError("grasp_region", "is empty")
+        if len(tool.faces) == 0:
+            raise InvalidInputError("tool.faces", "tool mesh has no faces")
+        rng = np.random.default_rng(cfg.seed)
+        idx = rng.choice(len(points), size=min(cfg.n_points, len(points)), replace=False)
+        p1, n1 = points[idx], normals[idx] / np.linalg.norm(normals[idx], axis=1, keepdims=True)
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(
+            o3d.core.Tensor(np.asarray(tool.vertices, np.float32)),
+            o3d.core.Tensor(np.asarray(tool.faces, np.uint32)),
+        )
+        start = p1 - 1e-4 * n1
+        rays = np.concatenate([start, -n1], axis=1).astype(np.float32)
+        hit = scene.cast_rays(o3d.core.Tensor(rays))
+        t = hit["t_hit"].numpy()
+        fid = hit["primitive_ids"].numpy()
+        ok = np.isfinite(t)
+        fn = np.asarray(tool.face_normals)
+        widths = t + 1e-4
+        cos_f = np.cos(np.radians(cfg.friction_deg))
+        region_width = float(
+            np.ptp(points @ np.linalg.svd(points - points.mean(0), full_matrices=False)[2][2])
+        )
+        candidates = []
+        for i in np.flatnonzero(ok):
+            w = float(widths[i])
+            if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
+                continue
+            n2 = fn[fid[i]]
+            axis = -n1[i]  # from p1 into the object, towards p2
+            if n1[i] @ -axis < cos_f or n2 @ axis < cos_f:
+                continue
+            p2 = p1[i] + w * axis
+            candidates.append((p1[i], p2, w, float(min(n1[i] @ -axis, n2 @ axis))))
+        if not candidates:
+            raise InvalidInputError(
+                "grasp_region",
+                f"no antipodal pair fits the gripper (max opening {MAX_OPENING} m; region thickness "
+                f"{region_width:.3f} m)",
+            )
+        manager = CollisionManager()
+        manager.add_object("tool", tool)
+        for k, ob in enumerate(obstacles):
+            manager.add_object(f"obstacle{k}", ob)
+        centre = points.mean(axis=0)
+        scale = max(float(np.linalg.norm(points.max(0) - points.min(0))), 1e-3)
+        order = rng.permutation(len(candidates))
+        grasps: list[Grasp] = []
+        for j in order:
+            a, b, w, anti = candidates[j]
+            c = (a + b) / 2
+            closing = (b - a) / np.linalg.norm(b - a)
+            helper = np.array([0.0, 0.0, -1.0])
+            base = helper - (helper @ closing) * closing
+            if np.linalg.norm(base) < 1e-6:
+                base = np.cross(closing, [1.0, 0.0, 0.0])
+            base /= np.linalg.norm(base)
+            other = np.cross(closing, base)
+            for ang in np.linspace(0, 2 * np.pi, cfg.approach_samples, endpoint=False):
+                approach = np.cos(ang) * base + np.sin(ang) * other
+                if approach[2] > 0.3:  # never approach from below the table
+                    continue
+                T = hand_pose(c, closing, approach)
+                if table_height is not None and self._below_table(T, w, table_height):
+                    continue
+                if self._collides(manager, T, w):
+                    continue
+                down = float(-approach[2])
+                central = 1.0 - min(1.0, float(np.linalg.norm(c - centre)) / scale)
+                score = 0.5 * anti + 0.3 * down + 0.2 * central
+                grasps.append(
+                    Grasp(T, w, np.stack([a, b]), score, {"antipodality": anti, "approach_down": down})
+                )
+            if len(grasps) >= 4 * cfg.max_candidates:
+                break
+        grasps.sort(key=lambda g: -g.score)
+        return grasps[: cfg.max_candidates]
+
+    def _collides(self, manager: CollisionManager, T: np.ndarray, width: float) -> bool:
+        for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
+            if manager.in_collision_single(mesh, transform=pose):
+                return True
+        return False
+
+    def _below_table(self, T: np.ndarray, width: float, z: float) -> bool:
+        for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
+            v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
+            if v[:, 2].min() < z + 0.002:
+                return True
+        return False

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+import trimesh
+
+from services.common.errors import InvalidInputError
+from services.planner.grasps import MAX_OPENING, AntipodalSampler, GripperModel
+from services.simulator.objects import build_object
+
+
+def _placed(name, seed=0, at=(0.5, 0.0)):
+    m = build_object(name, seed)
+    tm = trimesh.Trimesh(m.vertices + [at[0], at[1], 0.0], m.faces, process=False)
+    return m, tm
+
+
+def _part_points(m, tm, part, n=2000):
+    faces = np.flatnonzero(m.face_part == m.part_names.index(part))
+    sub = tm.submesh([faces], append=True)
+    pts, fi = trimesh.sample.sample_surface(sub, n, seed=0)
+    return pts, sub.face_normals[fi]
+
+
+def test_hammer_handle_grasps_are_antipodal_and_collision_free():
+    m, tm = _placed("hammer")
+    pts, nrm = _part_points(m, tm, "handle")
+    grasps = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
+    assert grasps and all(g.width <= MAX_OPENING for g in grasps)
+    scores = [g.score for g in grasps]
+    assert scores == sorted(scores, reverse=True)
+    gm = GripperModel()
+    handle = tm.submesh([np.flatnonzero(m.face_part == 0)], append=True)
+    for g in grasps[:5]:
+        R = g.T_world_ee[:3, :3]
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
+        # Contacts lie on the handle, the closing axis is the hand's y, the grasp point is between them.
+        _, d, _ = trimesh.proximity.closest_point(handle, g.contacts)
+        assert d.max() < 1e-3
+        y = (g.contacts[1] - g.contacts[0]) / np.linalg.norm(g.contacts[1] - g.contacts[0])
+        assert abs(abs(y @ R[:, 1]) - 1) < 1e-9
+        np.testing.assert_allclose(g.tcp, g.contacts.mean(0), atol=1e-9)
+        # Independent check: hand and open fingers do not touch the tool, and stay above the table.
+        cm = trimesh.collision.CollisionManager()
+        cm.add_object("tool", tm)
+        for mesh, pose in gm.parts(g.T_world_ee, g.width / 2 + 0.004):
+            assert not cm.in_collision_single(mesh, transform=pose)
+            assert (mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min() > 0
+
+
+def test_an_obstacle_next_to_the_handle_removes_grasps_from_that_side():
+    m, tm = _placed("hammer")
+    pts, nrm = _part_points(m, tm, "handle")
+    free = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
+    wall = trimesh.creation.box(
+        (0.6, 0.6, 0.02), transform=trimesh.transformations.translation_matrix([0.5, 0, 0.09])
+    )
+    blocked = AntipodalSampler().sample(tm, pts, nrm, obstacles=[wall])
+    assert len(blocked) <= len(free)
+    for g in blocked:
+        assert g.T_world_ee[2, 2] > -0.9  # nothing comes straight down through the slab above
+
+
+def test_a_part_wider_than_the_gripper_fails_with_a_reason():
+    big = trimesh.creation.box((0.3, 0.3, 0.3))
+    big.apply_translation([0.5, 0, 0.15])
+    p, fi = trimesh.sample.sample_surface(big, 500, seed=0)
+    with pytest.raises(InvalidInputError, match="max opening"):
+        AntipodalSampler().sample(big, p, big.face_normals[fi], obstacles=[])

@@ -19,7 +19,7 @@ class KeyPoseSettings(BaseSettings):
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     sweep_distance: float = Field(0.15, gt=0, description="post-sweep motion along the sweep direction")
-    pour_height: float = Field(0.10, gt=0, description="pour point height above the rim")
+    pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
     )

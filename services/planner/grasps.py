@@ -55,6 +55,11 @@ class Grasp:
     details: dict = field(default_factory=dict)
 
     @property
+    def opening(self) -> float:
+        """Per-finger joint position (m) to command before closing: half the width plus the clearance."""
+        return float(min(MAX_OPENING / 2, self.width / 2 + self.details.get("clearance", 0.004)))
+
+    @property
     def tcp(self) -> np.ndarray:
         return self.T_world_ee[:3, :3] @ [0.0, 0.0, TCP_Z] + self.T_world_ee[:3, 3]
 
@@ -128,29 +133,34 @@ class AntipodalSampler:
             o3d.core.Tensor(np.asarray(tool.vertices, np.float32)),
             o3d.core.Tensor(np.asarray(tool.faces, np.uint32)),
         )
-        start = p1 - 1e-4 * n1
-        rays = np.concatenate([start, -n1], axis=1).astype(np.float32)
-        hit = scene.cast_rays(o3d.core.Tensor(rays))
-        t = hit["t_hit"].numpy()
-        fid = hit["primitive_ids"].numpy()
-        ok = np.isfinite(t)
-        fn = np.asarray(tool.face_normals)
-        widths = t + 1e-4
+        # Closing directions: the inward normal, and its horizontal projection when that stays inside the
+        # friction cone (faceted round handles have no exactly horizontal antipodal pair).
         cos_f = np.cos(np.radians(cfg.friction_deg))
+        dirs = [-n1]
+        flat = -n1 * [1.0, 1.0, 0.0]
+        norm = np.linalg.norm(flat, axis=1, keepdims=True)
+        flat = np.where(norm > 1e-6, flat / np.maximum(norm, 1e-12), -n1)
+        dirs.append(flat)
+        fn = np.asarray(tool.face_normals)
         region_width = float(
             np.ptp(points @ np.linalg.svd(points - points.mean(0), full_matrices=False)[2][2])
         )
         candidates = []
-        for i in np.flatnonzero(ok):
-            w = float(widths[i])
-            if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
-                continue
-            n2 = fn[fid[i]]
-            axis = -n1[i]  # from p1 into the object, towards p2
-            if n1[i] @ -axis < cos_f or n2 @ axis < cos_f:
-                continue
-            p2 = p1[i] + w * axis
-            candidates.append((p1[i], p2, w, float(min(n1[i] @ -axis, n2 @ axis))))
+        for d in dirs:
+            rays = np.concatenate([p1 + 1e-4 * d, d], axis=1).astype(np.float32)
+            hit = scene.cast_rays(o3d.core.Tensor(rays))
+            t = hit["t_hit"].numpy()
+            fid = hit["primitive_ids"].numpy()
+            for i in np.flatnonzero(np.isfinite(t)):
+                w = float(t[i] + 1e-4)
+                if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
+                    continue
+                axis = d[i]  # from p1 into the object, towards p2
+                n2 = fn[fid[i]]
+                a1, a2 = float(n1[i] @ -axis), float(n2 @ axis)
+                if a1 < cos_f or a2 < cos_f:
+                    continue
+                candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2)))
         if not candidates:
             raise InvalidInputError(
                 "grasp_region",
@@ -177,7 +187,7 @@ class AntipodalSampler:
             other = np.cross(closing, base)
             for ang in np.linspace(0, 2 * np.pi, cfg.approach_samples, endpoint=False):
                 approach = np.cos(ang) * base + np.sin(ang) * other
-                if approach[2] > 0.3:  # never approach from below the table
+                if approach[2] > 0.0:  # approach level or downwards: the pre-grasp stays above the grasp
                     continue
                 T = hand_pose(c, closing, approach)
                 if table_height is not None and self._below_table(T, w, table_height):
@@ -204,6 +214,6 @@ class AntipodalSampler:
     def _below_table(self, T: np.ndarray, width: float, z: float) -> bool:
         for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
             v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
-            if v[:, 2].min() < z + 0.002:
+            if v[:, 2].min() < z + 0.0005:
                 return True
         return False

@@ -69,6 +69,23 @@ class RegionGeometry:
         a = axes[k]
         return a if a @ m >= 0 else -a
 
+    def face_normals(self, lever: np.ndarray | None = None, min_support: float = 0.02) -> list[np.ndarray]:
+        """Candidate contact-face normals, best first: the six signed OBB axes ranked by the share of region
+        normals within 30° of them (the face must exist) times, given a ``lever`` direction (grasp →
+        function), how perpendicular they are to it (a striking or pushing face faces across the lever).
+        The mean normal leads when it is well defined (a single face)."""
+        axes = np.concatenate([self.obb.rotation.T, -self.obb.rotation.T])
+        support = (self.normals @ axes.T > np.cos(np.radians(30))).mean(axis=0)
+        perp = (
+            np.ones(6) if lever is None else 1.0 - np.abs(axes @ (lever / max(np.linalg.norm(lever), 1e-12)))
+        )
+        order = np.argsort(-(support * (0.25 + perp)), kind="stable")
+        out = [axes[i] for i in order if support[i] >= min_support]
+        m = self.normals.mean(axis=0)
+        if np.linalg.norm(m) >= 0.5:
+            out.insert(0, m / np.linalg.norm(m))
+        return out or [self.normal()]
+
     def transformed(self, M: np.ndarray) -> RegionGeometry:
         return RegionGeometry(
             self.points @ M[:3, :3].T + M[:3, 3], self.normals @ M[:3, :3].T, self.obb.transformed(M)
@@ -141,12 +158,24 @@ def _align_with_opposite(tool_dir: np.ndarray, target_normal: np.ndarray, varian
     return _about(target_normal, _spin(variant)) @ R
 
 
+def _pick(cands: list[np.ndarray], variant: int) -> tuple[np.ndarray, int]:
+    """Candidate ``variant % n`` and the remaining variant index for the other ambiguities."""
+    return cands[variant % len(cands)], variant // len(cands)
+
+
 def pound(
-    tool_fn: RegionGeometry, target_fn: RegionGeometry, s: KeyPoseSettings, variant: int = 0
+    tool_fn: RegionGeometry,
+    target_fn: RegionGeometry,
+    s: KeyPoseSettings,
+    variant: int = 0,
+    grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
-    """Pre-pound: tool function normal opposite the target's, regions ``pound_offset`` apart; post: touching."""
-    nA, nB = tool_fn.normal(), target_fn.normal()
-    R = _align_with_opposite(nA, nB, variant)
+    """Pre-pound: tool function normal opposite the target's, regions ``pound_offset`` apart; post: touching.
+    The tool's striking face is a candidate from :meth:`RegionGeometry.face_normals` (variant-enumerated)."""
+    lever = None if grasp is None else tool_fn.centroid - grasp.centroid
+    nA, rest = _pick(tool_fn.face_normals(lever), variant)
+    nB = target_fn.normal()
+    R = _align_with_opposite(nA, nB, rest)
     cA = tool_fn.centroid
     top = float((target_fn.points @ nB).max())  # the target surface, along its normal
     rotated = (tool_fn.points - cA) @ R.T
@@ -154,7 +183,7 @@ def pound(
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB  # in-plane position: over the target centroid
     pre = _motion(R, cA, base + (top + s.pound_offset - low) * nB)
     post = _motion(R, cA, base + (top - low) * nB)
-    c = {"tool_normal": (R @ nA).tolist(), "target_normal": nB.tolist()}
+    c = {"tool_normal": (R @ nA).tolist(), "target_normal": nB.tolist(), "tool_face_normal": nA.tolist()}
     return KeyPosePlan(
         "pound",
         [
@@ -177,23 +206,40 @@ def cutting_vector(tool_fn: RegionGeometry, variant: int = 0) -> tuple[np.ndarra
 
 
 def cut(
-    tool_fn: RegionGeometry, target_fn: RegionGeometry, s: KeyPoseSettings, variant: int = 0
+    tool_fn: RegionGeometry,
+    target_fn: RegionGeometry,
+    s: KeyPoseSettings,
+    variant: int = 0,
+    grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
-    """Pre-cut: cutting vector opposite the target normal, ``cut_offset`` above it; post: ``cut_depth`` in."""
+    """Pre-cut: cutting vector opposite the target normal, ``cut_offset`` above it; post: ``cut_depth`` in —
+    at most 70 % of the function region's extent along the cutting vector, so the blade, not the hand
+    behind it, enters the target."""
     o, v = cutting_vector(tool_fn, variant)
     nB = target_fn.normal()
     R = _align_with_opposite(v, nB, variant)
     top = float((target_fn.points @ nB).max())
     low = float((((tool_fn.points - o) @ R.T) @ nB).min())
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB
+    depth = min(s.cut_depth, 0.7 * float(np.ptp((tool_fn.points - o) @ v)))
+    if grasp is not None:  # slide along the blade so the grasp (the hand) is beyond the target's rim
+        g = R @ (grasp.centroid - o)
+        g_h = g - (g @ nB) * nB
+        if np.linalg.norm(g_h) > 1e-6:
+            u = g_h / np.linalg.norm(g_h)
+            rel = target_fn.points - target_fn.centroid
+            radius = float(np.linalg.norm(rel - np.outer(rel @ nB, nB), axis=1).max())
+            half = float(np.ptp((tool_fn.points - o) @ tool_fn.obb.rotation[:, 0])) / 2
+            shift = min(max(0.0, radius + 0.04 - float(np.linalg.norm(g_h))), max(0.0, radius + half - 0.02))
+            base = base + shift * u
     pre = _motion(R, o, base + (top + s.cut_offset - low) * nB)
-    post = _motion(R, o, base + (top - s.cut_depth - low) * nB)
-    c = {"cutting_vector": (R @ v).tolist(), "target_normal": nB.tolist()}
+    post = _motion(R, o, base + (top - depth - low) * nB)
+    c = {"cutting_vector": (R @ v).tolist(), "target_normal": nB.tolist(), "depth": depth}
     return KeyPosePlan(
         "cut",
         [
             KeyPose("pre-cut", pre, {**c, "gap": s.cut_offset}),
-            KeyPose("post-cut", post, {**c, "gap": -s.cut_depth}),
+            KeyPose("post-cut", post, {**c, "gap": -depth}),
         ],
         variant,
         {"cutting_vector": {"origin": o.tolist(), "direction": v.tolist()}},
@@ -273,6 +319,7 @@ def sweep(
     s: KeyPoseSettings,
     direction: np.ndarray = np.array([0.0, 1.0, 0.0]),
     variant: int = 0,
+    grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: ``sweep_distance`` along the (horizontal) sweep direction. Default direction: the robot's
@@ -281,14 +328,20 @@ def sweep(
     if np.linalg.norm(d) < 1e-9:
         raise InvalidInputError("sweep_direction", "must have a horizontal component")
     d /= np.linalg.norm(d)
-    p, ns = sweep_normal(target_fn, d, variant)
-    nA = tool_fn.normal()
-    R = _align_with_opposite(nA, ns, variant)
+    lever = None if grasp is None else tool_fn.centroid - grasp.centroid
+    nA, rest = _pick(tool_fn.face_normals(lever), variant)
+    p, ns = sweep_normal(target_fn, d, rest)
+    R = _align_with_opposite(nA, ns, rest)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns
     pre = _motion(R, cA, p + (s.sweep_offset - reach) * ns)
     post = _shift(pre, s.sweep_distance * d)
-    con = {"tool_normal": (R @ nA).tolist(), "target_normal": ns.tolist(), "direction": d.tolist()}
+    con = {
+        "tool_normal": (R @ nA).tolist(),
+        "target_normal": ns.tolist(),
+        "direction": d.tolist(),
+        "tool_face_normal": nA.tolist(),
+    }
     return KeyPosePlan(
         "sweep",
         [
@@ -395,9 +448,9 @@ def key_poses(
     """Key poses for ``task`` in {pound, cut, lift, sweep, pour}."""
     s = settings or KeyPoseSettings()
     if task == "pound":
-        return pound(tool_fn, target_fn, s, variant)
+        return pound(tool_fn, target_fn, s, variant, tool_grasp)
     if task == "cut":
-        return cut(tool_fn, target_fn, s, variant)
+        return cut(tool_fn, target_fn, s, variant, tool_grasp)
     if task == "lift":
         return lift(tool_fn, tool_grasp, target_fn, s, variant)
     if task == "sweep":

@@ -1,0 +1,270 @@
+"""Franka Panda motion planning with mplib (RRT-Connect, IK, FCL) through the grasp and key poses.
+
+Collision world: the table (a box under z = 0), the target mesh, the tool mesh until it is grasped (then
+attached to ``panda_hand`` at the grasp), other objects as meshes or as a point cloud. During the tool's
+interaction segments (pre-X → post-X) collisions between the tool and the target are allowed — a cut or
+a pound is contact by definition — while the arm itself still avoids the target.
+
+Sequence: start → pre-grasp (``pregrasp_distance`` back along the approach) → grasp (straight line) →
+lift the tool (``retreat_height`` up) → each end-effector key pose. If a step fails, the next grasp
+candidate and key-pose variant are tried until ``timeout`` (default 60 s, as the paper).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from services.common.errors import InvalidInputError
+from services.planner.grasps import Grasp
+
+ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
+URDF, SRDF = ASSETS / "panda.urdf", ASSETS / "panda.srdf"
+ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+HOME = np.array([0.0, -0.6, 0.0, -2.3, 0.0, 1.7, 0.785, 0.04, 0.04])
+PANDA_REACH = 0.855 + 0.105  # m, shoulder to grasp point, fully stretched
+SHOULDER = np.array([0.0, 0.0, 0.333])
+HAND_LINKS = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    planning_time: float = 1.5  # s per RRT-Connect query
+    time_step: float = 0.05  # s between trajectory samples
+    pregrasp_distance: float = 0.08
+    retreat_height: float = 0.08
+    timeout: float = 60.0
+    max_attempts: int = 40
+
+
+@dataclass
+class Trajectory:
+    """Joint trajectory: ``positions`` (T, 7) rad of ``joint_names``, ``times`` (T,) s; ``segments`` name
+    the index ranges [start, end) of each motion."""
+
+    joint_names: list[str]
+    positions: np.ndarray
+    times: np.ndarray
+    segments: list[tuple[str, int, int]] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "joint_names": self.joint_names,
+            "positions": self.positions.tolist(),
+            "times": self.times.tolist(),
+            "segments": [{"name": n, "start": a, "end": b} for n, a, b in self.segments],
+        }
+
+
+@dataclass
+class MotionResult:
+    success: bool
+    trajectory: Trajectory | None
+    grasp: Grasp | None
+    ee_poses: list[tuple[str, np.ndarray]]
+    variant: int | None
+    failures: list[dict]
+    elapsed: float
+    finger_opening: float | None = None
+
+
+def _pose(T: np.ndarray):
+    from mplib import Pose
+
+    q = Rotation.from_matrix(T[:3, :3]).as_quat()  # x, y, z, w
+    return Pose(p=T[:3, 3], q=[q[3], q[0], q[1], q[2]])
+
+
+def _bvh(mesh: trimesh.Trimesh):
+    import mplib.collision_detection.fcl as fcl
+
+    m = fcl.BVHModel()
+    m.begin_model()
+    m.add_sub_model(
+        vertices=np.asarray(mesh.vertices, dtype=np.float64), faces=np.asarray(mesh.faces, dtype=np.int32)
+    )
+    m.end_model()
+    return m
+
+
+def reach_problem(T_world_ee: np.ndarray) -> str | None:
+    """A reason why the Panda cannot reach this hand pose — grasp point beyond its reach, or the hand pointing
+    upwards near the table (the wrist would have to be below the fingers) — or None."""
+    tcp = T_world_ee[:3, :3] @ [0.0, 0.0, 0.105] + T_world_ee[:3, 3]
+    d = float(np.linalg.norm(tcp - SHOULDER))
+    if d > PANDA_REACH:
+        return f"grasp point at {d:.2f} m from the shoulder is beyond the Panda's reach ({PANDA_REACH:.2f} m)"
+    if T_world_ee[2, 2] > 0.5 and T_world_ee[2, 3] < 0.08:
+        return "the hand would point upwards below 0.08 m (wrist under the table)"
+    return None
+
+
+class PandaPlanner:
+    """One planning world per attempt (mplib setup costs ~15 ms)."""
+
+    def __init__(self, cfg: MotionConfig | None = None) -> None:
+        self.cfg = cfg or MotionConfig()
+        try:
+            import mplib  # noqa: F401
+        except ImportError as exc:  # pragma: no cover
+            raise ImportError("motion planning needs mplib: pip install 'grow2[planner]'") from exc
+
+    def _world(
+        self,
+        tool: trimesh.Trimesh,
+        target: trimesh.Trimesh,
+        obstacles: Sequence[trimesh.Trimesh],
+        point_cloud: np.ndarray | None,
+        table: tuple[tuple[float, float], tuple[float, float]],
+    ):
+        import mplib
+        import mplib.collision_detection.fcl as fcl
+        from mplib import Pose
+
+        pl = mplib.Planner(urdf=str(URDF), srdf=str(SRDF), move_group="panda_hand")
+        (x0, x1), (y0, y1) = table
+        box = fcl.Box([x1 - x0, y1 - y0, 0.04])
+        pl.planning_world.add_object(
+            fcl.FCLObject(
+                "table", Pose(p=[(x0 + x1) / 2, (y0 + y1) / 2, -0.0205]), [fcl.CollisionObject(box)], [Pose()]
+            )
+        )
+        for name, mesh in [("tool", tool), ("target", target)] + [
+            (f"obstacle{i}", m) for i, m in enumerate(obstacles)
+        ]:
+            pl.planning_world.add_object(
+                fcl.FCLObject(name, Pose(), [fcl.CollisionObject(_bvh(mesh))], [Pose()])
+            )
+        if point_cloud is not None and len(point_cloud):
+            pl.update_point_cloud(np.asarray(point_cloud, dtype=np.float64), resolution=0.01)
+        # The robot base stands on the table: never a collision.
+        acm = pl.planning_world.get_allowed_collision_matrix()
+        acm.set_entry("table", "panda_link0", True)
+        return pl
+
+    def plan(
+        self,
+        start_q: np.ndarray,
+        tool: trimesh.Trimesh,
+        target: trimesh.Trimesh,
+        grasps: Sequence[Grasp],
+        key_poses: Callable[[int], list[tuple[str, np.ndarray]]],
+        obstacles: Sequence[trimesh.Trimesh] = (),
+        point_cloud: np.ndarray | None = None,
+        table: tuple[tuple[float, float], tuple[float, float]] = ((-0.25, 1.05), (-0.65, 0.65)),
+    ) -> MotionResult:
+        """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
+        [(name, M)], turned into end-effector poses M · T_world_ee(grasp)."""
+        cfg = self.cfg
+        q = np.asarray(start_q, dtype=np.float64)
+        if q.shape == (7,):
+            q = np.concatenate([q, [0.04, 0.04]])
+        if q.shape != (9,) or not np.isfinite(q).all():
+            raise InvalidInputError(
+                "start_q", f"expected 7 or 9 finite joint positions, got {np.shape(start_q)}"
+            )
+        if not grasps:
+            raise InvalidInputError("grasps", "no grasp candidates")
+        t0 = time.perf_counter()
+        failures: list[dict] = []
+        attempt = 0
+        while attempt < cfg.max_attempts and time.perf_counter() - t0 < cfg.timeout:
+            grasp, variant = grasps[attempt % len(grasps)], attempt  # resample grasp and key poses together
+            attempt += 1
+            ee = [(n, M @ grasp.T_world_ee) for n, M in key_poses(variant)]
+            reasons = [(n, reach_problem(T)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
+            bad = [(n, r) for n, r in reasons if r]
+            if bad:
+                failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
+                continue
+            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table)
+            if isinstance(res, Trajectory):
+                return MotionResult(
+                    True, res, grasp, ee, variant, failures, time.perf_counter() - t0, grasp.opening
+                )
+            failures.append({"attempt": attempt, **res})
+        return MotionResult(False, None, None, [], None, failures, time.perf_counter() - t0)
+
+    def _attempt(self, q, tool, target, grasp, ee, obstacles, point_cloud, table) -> Trajectory | dict:
+        cfg = self.cfg
+        q = q.copy()
+        q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
+        pl = self._world(tool, target, obstacles, point_cloud, table)
+        art = pl.robot.get_name()
+        acm = pl.planning_world.get_allowed_collision_matrix()
+        pieces: list[tuple[str, np.ndarray]] = []
+        cur = q.copy()
+
+        pin = pl.pinocchio_model
+        hand_idx = pl.move_group_link_id
+
+        def hand_error(qq: np.ndarray, T: np.ndarray) -> float:
+            pin.compute_forward_kinematics(np.concatenate([qq[:7], cur[7:]]))
+            P = pin.get_link_pose(hand_idx)
+            return float(np.linalg.norm(np.asarray(P.p) - T[:3, 3]))
+
+        def go(name: str, T: np.ndarray, straight: bool = False) -> str | None:
+            nonlocal cur
+            r = (
+                pl.plan_screw(_pose(T), cur, qpos_step=0.02, time_step=cfg.time_step)
+                if straight
+                else {"status": "skip"}
+            )
+            if r["status"] != "Success":
+                r = pl.plan_pose(_pose(T), cur, time_step=cfg.time_step, planning_time=cfg.planning_time)
+            if r["status"] != "Success":
+                return f"{name}: {r['status']}"
+            pos = np.asarray(r["position"])
+            if hand_error(pos[-1], T) > 1e-3:  # screw motions stop short: finish with an exact IK goal
+                fin = pl.plan_pose(
+                    _pose(T),
+                    np.concatenate([pos[-1], cur[7:]]),
+                    time_step=cfg.time_step,
+                    planning_time=cfg.planning_time,
+                )
+                if fin["status"] == "Success":
+                    pos = np.concatenate([pos, np.asarray(fin["position"])[1:]])
+            pieces.append((name, pos))
+            cur = np.concatenate([pos[-1], cur[7:]])
+            return None
+
+        approach = grasp.T_world_ee[:3, 2]
+        pre = grasp.T_world_ee.copy()
+        pre[:3, 3] -= cfg.pregrasp_distance * approach
+        if (err := go("pre-grasp", pre)) is not None:
+            return {"step": "pre-grasp", "reason": err}
+        for link in HAND_LINKS:  # the fingers close around the tool
+            acm.set_entry("tool", link, True)
+        if (err := go("grasp", grasp.T_world_ee, straight=True)) is not None:
+            return {"step": "grasp", "reason": err}
+        pl.planning_world.set_qpos(art, cur[:7])
+        pl.planning_world.attach_object(
+            "tool", art, pl.move_group_link_id, _pose(np.linalg.inv(grasp.T_world_ee)), HAND_LINKS
+        )
+        up = grasp.T_world_ee.copy()
+        up[2, 3] += cfg.retreat_height
+        if (err := go("retreat", up, straight=True)) is not None:
+            return {"step": "retreat", "reason": err}
+        for k, (name, T) in enumerate(ee):
+            if k == 1:  # from the pre-pose on, the tool interacts with the target
+                acm.set_entry("tool", "target", True)
+            if (err := go(name, T, straight=k > 0)) is not None:
+                return {"step": name, "reason": err}
+        return _concat(pieces, cfg.time_step)
+
+
+def _concat(pieces: list[tuple[str, np.ndarray]], dt: float) -> Trajectory:
+    rows, segs, n = [], [], 0
+    for name, pos in pieces:
+        body = pos if not rows else pos[1:]  # each piece starts where the previous ended
+        rows.append(body)
+        segs.append((name, n, n + len(body)))
+        n += len(body)
+    P = np.concatenate(rows)
+    return Trajectory(ARM_JOINTS, P, np.arange(len(P)) * dt, segs)

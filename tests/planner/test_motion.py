@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+import trimesh
+
+from services.common.errors import InvalidInputError
+from services.grounder.region import sample_surface
+from services.planner.check import PandaModel, check_trajectory, pose_error
+from services.planner.core import plan_tool_use
+from services.planner.keyposes import RegionGeometry
+from services.planner.motion import HOME
+from services.simulator.objects import build_object
+from services.simulator.scene import rot_z, translation
+
+pytestmark = pytest.mark.slow
+
+
+def _placed(cat, at, yaw=0.0, seed=0):
+    m = build_object(cat, seed)
+    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
+    return m, trimesh.Trimesh(m.vertices @ T[:3, :3].T + T[:3, 3], m.faces, process=False)
+
+
+def _region(m, tm, part, n=3000):
+    faces = m.faces[m.face_part == m.part_names.index(part)]
+    v = np.asarray(tm.vertices)
+    pts, fi = sample_surface(v, faces, n)
+    tri = v[faces[fi]]
+    return RegionGeometry.from_points(pts, np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+
+
+CASES = {
+    "pound": (("hammer", "handle", "head", (0.45, 0.25), 0.3), ("peg", "head", (0.55, -0.1))),
+    "cut": (("cleaver", "handle", "blade", (0.40, 0.25), -0.2), ("cake", "frosting", (0.55, -0.1))),
+    "lift": (("stick", "stick", "stick", (0.40, 0.30), 0.3), ("mug", "handle", (0.55, -0.15))),
+    "sweep": (("spatula", "handle", "blade", (0.40, 0.30), 0.2), ("block", "block", (0.55, -0.15))),
+    "pour": (("mug", "handle", "rim", (0.40, 0.25), 0.0), ("bowl", "rim", (0.55, -0.15))),
+}
+
+
+@pytest.mark.parametrize("task", sorted(CASES))
+def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(task):
+    (tc, gp, fp, tat, tyaw), (gc, tp, gat) = CASES[task]
+    tm_, tool = _placed(tc, tat, tyaw)
+    gm_, target = _placed(gc, gat)
+    out = plan_tool_use(
+        task, tool, target, _region(tm_, tool, gp), _region(tm_, tool, fp), _region(gm_, target, tp)
+    )
+    assert out.success, out.failure
+    traj = out.motion.trajectory
+    np.testing.assert_allclose(traj.positions[0], HOME[:7], atol=1e-9)
+    assert np.all(np.diff(traj.times) > 0)
+    model = PandaModel()
+    names = [n for n, _, _ in traj.segments]
+    assert names[:3] == ["pre-grasp", "grasp", "retreat"] and names[3:] == [n for n, _ in out.ee_poses]
+    # Each key pose is reached within 5 mm / 2°, checked with our own forward kinematics.
+    for (name, T), (_, _, end) in zip(out.ee_poses, traj.segments[3:], strict=True):
+        d, ang = pose_error(model, traj.positions[end - 1], T)
+        assert d < 0.005 and ang < 2.0, (name, d, ang)
+    d, ang = pose_error(model, traj.positions[traj.segments[1][2] - 1], out.grasp.T_world_ee)
+    assert d < 0.005 and ang < 2.0
+    inter = traj.segments[4][1]  # from the pre-pose on, tool-target contact is the task
+    rep = check_trajectory(
+        model,
+        traj,
+        {"target": target, "tool": tool},
+        tool=tool,
+        T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
+        allow_tool_with=("target",),
+        interaction_from=inter,
+        finger=out.motion.finger_opening,
+    )
+    assert rep.collision_free, rep.first_collision
+
+
+def test_out_of_reach_target_fails_fast_with_a_reason():
+    tm_, tool = _placed("hammer", (0.45, 0.25), 0.3)
+    gm_, target = _placed("peg", (1.6, 0.0))  # far beyond the Panda's reach
+    out = plan_tool_use(
+        "pound",
+        tool,
+        target,
+        _region(tm_, tool, "handle"),
+        _region(tm_, tool, "head"),
+        _region(gm_, target, "head"),
+    )
+    assert not out.success and "reach" in out.failure
+    assert out.timings["motion"] < 5.0
+
+
+def test_grasp_region_wider_than_the_gripper_is_refused():
+    big = trimesh.creation.box((0.3, 0.3, 0.2), transform=translation([0.5, 0.0, 0.1]))
+    p, fi = trimesh.sample.sample_surface(big, 500, seed=0)
+    region = RegionGeometry.from_points(p, big.face_normals[fi])
+    _, target = _placed("peg", (0.55, -0.2))
+    with pytest.raises(InvalidInputError, match="max opening"):
+        plan_tool_use("pound", big, target, region, region, region)

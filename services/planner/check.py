@@ -96,27 +96,27 @@ class CheckReport:
     waypoints_checked: int
 
 
-def check_trajectory(
-    model: PandaModel,
-    traj: Trajectory,
-    obstacles: dict[str, trimesh.Trimesh],
-    tool: trimesh.Trimesh | None = None,
-    T_hand_tool: np.ndarray | None = None,
-    attach_after: str = "grasp",
-    allow_tool_with: tuple[str, ...] = (),
-    interaction_from: int | None = None,
-    table_z: float = 0.0,
-    finger: float = 0.04,
-) -> CheckReport:
-    """Collision-check every waypoint: robot links vs obstacles and table (link0 excepted), the tool (attached
-    from the end of segment ``attach_after``) vs obstacles, except ``allow_tool_with`` from waypoint
-    ``interaction_from`` on. ``obstacles`` map names to world-frame meshes."""
-    cm = CollisionManager()
+def check_trajectory(model: PandaModel, traj: Trajectory, obstacles: dict[str, trimesh.Trimesh],
+                     tool: trimesh.Trimesh | None = None, T_hand_tool: np.ndarray | None = None,
+                     attach_after: str = "grasp", allow_tool_with: tuple[str, ...] = (),
+                     interaction_from: int | None = None, table_z: float = 0.0, finger: float = 0.04) -> CheckReport:
+    """Collision-check every waypoint of ``traj``.
+
+    Robot links vs ``obstacles`` (world-frame meshes by name) and the table top at ``table_z`` (the base link
+    excepted). ``tool`` (world frame, where it lies) is a static obstacle that only the hand and fingers may
+    touch until the end of segment ``attach_after``; from then on it moves with the hand at ``T_hand_tool``
+    and is checked against the obstacles, except ``allow_tool_with`` from waypoint ``interaction_from`` on.
+    """
+    static = CollisionManager()
     for name, mesh in obstacles.items():
-        cm.add_object(name, mesh)
+        static.add_object(name, mesh)
+    tool_cm = CollisionManager()
+    if tool is not None:
+        tool_cm.add_object("tool", tool)
     attach_at = next((b for n, _, b in traj.segments if n == attach_after), None)
     hand_links = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}
     for i, q in enumerate(traj.positions):
+        attached = tool is not None and attach_at is not None and i >= attach_at - 1
         poses = model.fk(q, finger)
         for link, (mesh, off) in model.meshes.items():
             T = poses[link] @ off
@@ -124,14 +124,16 @@ def check_trajectory(
                 v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
                 if v[:, 2].min() < table_z - 1e-3:
                     return CheckReport(False, {"waypoint": i, "link": link, "with": "table"}, i + 1)
-            hit, names = cm.in_collision_single(mesh, transform=T, return_names=True)
-            if hit and not (link in hand_links and attach_at is not None and names <= {"tool"}):
-                if not (link in hand_links and names <= {"tool"}):
-                    return CheckReport(False, {"waypoint": i, "link": link, "with": sorted(names)}, i + 1)
-        if tool is not None and attach_at is not None and i >= attach_at - 1:
+            hit, names = static.in_collision_single(mesh, transform=T, return_names=True)
+            if hit:
+                return CheckReport(False, {"waypoint": i, "link": link, "with": sorted(names)}, i + 1)
+            if tool is not None and not attached and link not in hand_links and tool_cm.in_collision_single(
+                    mesh, transform=T):
+                return CheckReport(False, {"waypoint": i, "link": link, "with": ["tool"]}, i + 1)
+        if attached:
             T = poses["panda_hand"] @ T_hand_tool
-            hit, names = cm.in_collision_single(tool, transform=T, return_names=True)
-            names = set(names) - {"tool"}
+            hit, names = static.in_collision_single(tool, transform=T, return_names=True)
+            names = set(names)
             if interaction_from is not None and i >= interaction_from:
                 names -= set(allow_tool_with)
             if hit and names:

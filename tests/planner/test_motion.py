@@ -62,7 +62,7 @@ def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(
     rep = check_trajectory(
         model,
         traj,
-        {"target": target, "tool": tool},
+        {"target": target},
         tool=tool,
         T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
         allow_tool_with=("target",),

@@ -261,12 +261,17 @@ def insertion_vector(
 
 def socket_vector(target_fn: RegionGeometry, variant: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(origin, unit direction) along the shortest OBB edge from the OBB centre, pointing away from the robot
-    base at the world origin (so the tool is pushed away from the arm); variant bit 3 flips it."""
+    base at the world origin (so the tool is pushed away from the arm), or downwards when the axis is
+    mostly vertical; variant bit 3 flips it."""
     obb = target_fn.obb
     s = obb.rotation[:, 2]
-    horizontal = obb.center * [1.0, 1.0, 0.0]
-    if s @ horizontal < 0 or (abs(s @ horizontal) < 1e-9 and s[2] < 0):
-        s = -s
+    if abs(s[2]) > 0.7:  # a vertical socket (a ring lying flat) is entered from above
+        if s[2] > 0:
+            s = -s
+    else:
+        horizontal = obb.center * [1.0, 1.0, 0.0]
+        if s @ horizontal < 0:
+            s = -s
     return obb.center, s * _sign(variant, 3)
 
 

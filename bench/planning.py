@@ -1,0 +1,100 @@
+"""Planning benchmark: key poses + grasps + Panda trajectory on scene-kit scenes, per task type.
+
+Regions are the ground-truth part faces of the scene's first acceptable tool (grasp, function part) and of
+the target (function part), in the world frame; the other objects are obstacles. Reports the median and
+p90 wall time of key poses + grasps + motion and the success rate per task type, and re-checks every
+returned trajectory with the independent FK/FCL checker. Target: median <= 1 s on 2 cores.
+
+    python bench/planning.py [--quick] [--scenes 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+
+import numpy as np
+import trimesh
+
+from services.common.errors import InvalidInputError
+from services.grounder.region import sample_surface
+from services.planner.check import PandaModel, check_trajectory
+from services.planner.core import PLANNED_TASKS, plan_tool_use
+from services.planner.keyposes import RegionGeometry
+from services.planner.motion import MotionConfig
+from services.simulator.scene import sample_scene
+from services.simulator.task_table import get_task
+
+
+def _world_mesh(o) -> trimesh.Trimesh:  # noqa: ANN001
+    v = o.mesh.vertices @ o.T_world_object[:3, :3].T + o.T_world_object[:3, 3]
+    return trimesh.Trimesh(v, o.mesh.faces, process=False)
+
+
+def _region(o, part: str, n: int = 3000) -> RegionGeometry:  # noqa: ANN001
+    v = o.mesh.vertices @ o.T_world_object[:3, :3].T + o.T_world_object[:3, 3]
+    faces = o.mesh.faces[o.mesh.face_part == o.mesh.part_names.index(part)]
+    pts, fi = sample_surface(v, faces, n)
+    tri = v[faces[fi]]
+    return RegionGeometry.from_points(pts, np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="GROW² planning benchmark")
+    ap.add_argument("--quick", action="store_true", help="10 scenes, well under 45 s")
+    ap.add_argument("--scenes", type=int, default=None)
+    ap.add_argument("--timeout", type=float, default=None, help="planning timeout per scene, s (10; quick 4)")
+    args = ap.parse_args()
+    n = args.scenes or (10 if args.quick else 50)
+    args.timeout = args.timeout or (4.0 if args.quick else 10.0)
+    model = PandaModel()
+    times, by_task, checked, reasons = [], defaultdict(list), [], defaultdict(int)
+    t_all = time.perf_counter()
+    for i in range(n):
+        task = PLANNED_TASKS[i % len(PLANNED_TASKS)]
+        s = sample_scene(task, 2000 + i)
+        acc = s.acceptable_tools()[0]
+        tool_o, tgt = s.objects[acc["object_id"] - 1], s.target
+        tool, target = _world_mesh(tool_o), _world_mesh(tgt)
+        others = [_world_mesh(o) for o in s.objects if o.instance_id not in (tool_o.instance_id, tgt.instance_id)]
+        G = _region(tool_o, acc["grasp_part"])
+        A = _region(tool_o, acc["function_part"])
+        B = _region(tgt, get_task(task).targets[tgt.category])
+        t = time.perf_counter()
+        try:
+            out = plan_tool_use(task, tool, target, G, A, B, others, motion=MotionConfig(timeout=args.timeout))
+            ok, why = out.success, out.failure
+        except InvalidInputError as exc:
+            out, ok, why = None, False, str(exc)
+        dt = time.perf_counter() - t
+        times.append(dt)
+        by_task[task].append(ok)
+        if not ok:
+            reasons[(why or "")[:70]] += 1
+        if ok:
+            traj = out.motion.trajectory
+            rep = check_trajectory(model, traj, {"target": target, **{f"o{k}": m for k, m in enumerate(others)}},
+                                   tool=tool, T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
+                                   allow_tool_with=("target",), interaction_from=traj.segments[4][1],
+                                   finger=out.motion.finger_opening)
+            checked.append(rep.collision_free)
+        print(f"{i:3d} {task:6s} {tool_o.category:12s} -> {tgt.category:8s} {'ok  ' if ok else 'FAIL'} {dt:6.2f} s"
+              + ("" if ok else f"  {why[:80] if why else ''}"))
+    t = np.array(times)
+    print(f"\n== Planning on {n} scenes (key poses + grasps + motion), 2 cores ==")
+    print(f"median {np.median(t):.2f} s, p90 {np.percentile(t, 90):.2f} s (median <= 1 s: "
+          f"{'PASS' if np.median(t) <= 1.0 else 'FAIL'})")
+    for task in PLANNED_TASKS:
+        v = by_task.get(task, [])
+        if v:
+            print(f"  {task:6s} success {np.mean(v):5.0%} ({sum(v)}/{len(v)})")
+    print(f"overall success {np.mean([x for v in by_task.values() for x in v]):.0%}; independent re-check "
+          f"collision-free: {sum(checked)}/{len(checked)}")
+    if reasons:
+        print("failure reasons: " + "; ".join(f"{k} ({c})" for k, c in sorted(reasons.items(), key=lambda x: -x[1])))
+    print(f"total {time.perf_counter() - t_all:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -27,6 +27,7 @@ test: install
 bench: install
 	$(BIN)/python bench/render.py
 	$(BIN)/python bench/grounding.py --quick
+	$(BIN)/python bench/planning.py --quick
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -309,12 +309,13 @@ def _sample_camera(scene: Scene, rng: np.random.Generator, low: bool = False) ->
         height=scene.intrinsics.height // 4,
     )
     renderer = RaycastRenderer(scene.render_meshes())
-    for _ in range(cfg.camera_attempts):
+    for attempt in range(cfg.camera_attempts):
         focus = np.array([*((lo[:2] + hi[:2]) / 2 + rng.normal(0, 0.02, 2)), 0.03])
         az = math.radians(rng.uniform(*cfg.cam_azimuth_deg))
         el = math.radians(rng.uniform(*(cfg.occluded_cam_elevation_deg if low else cfg.cam_elevation_deg)))
         spread = float(np.linalg.norm(hi[:2] - lo[:2]))
-        dist = rng.uniform(*cfg.cam_distance) + 0.35 * spread
+        # Step back a little more after each failed try, so wide scenes still fit in the view.
+        dist = (rng.uniform(*cfg.cam_distance) + 0.35 * spread) * (1.0 + 0.6 * attempt / cfg.camera_attempts)
         eye = focus + dist * np.array(
             [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
         )

@@ -27,12 +27,12 @@ from services.simulator.scene import sample_scene
 from services.simulator.task_table import get_task
 
 
-def _world_mesh(o) -> trimesh.Trimesh:  # noqa: ANN001
+def _world_mesh(o) -> trimesh.Trimesh:
     v = o.mesh.vertices @ o.T_world_object[:3, :3].T + o.T_world_object[:3, 3]
     return trimesh.Trimesh(v, o.mesh.faces, process=False)
 
 
-def _region(o, part: str, n: int = 3000) -> RegionGeometry:  # noqa: ANN001
+def _region(o, part: str, n: int = 3000) -> RegionGeometry:
     v = o.mesh.vertices @ o.T_world_object[:3, :3].T + o.T_world_object[:3, 3]
     faces = o.mesh.faces[o.mesh.face_part == o.mesh.part_names.index(part)]
     pts, fi = sample_surface(v, faces, n)
@@ -57,13 +57,17 @@ def main() -> None:
         acc = s.acceptable_tools()[0]
         tool_o, tgt = s.objects[acc["object_id"] - 1], s.target
         tool, target = _world_mesh(tool_o), _world_mesh(tgt)
-        others = [_world_mesh(o) for o in s.objects if o.instance_id not in (tool_o.instance_id, tgt.instance_id)]
+        others = [
+            _world_mesh(o) for o in s.objects if o.instance_id not in (tool_o.instance_id, tgt.instance_id)
+        ]
         G = _region(tool_o, acc["grasp_part"])
         A = _region(tool_o, acc["function_part"])
         B = _region(tgt, get_task(task).targets[tgt.category])
         t = time.perf_counter()
         try:
-            out = plan_tool_use(task, tool, target, G, A, B, others, motion=MotionConfig(timeout=args.timeout))
+            out = plan_tool_use(
+                task, tool, target, G, A, B, others, motion=MotionConfig(timeout=args.timeout)
+            )
             ok, why = out.success, out.failure
         except InvalidInputError as exc:
             out, ok, why = None, False, str(exc)
@@ -74,25 +78,42 @@ def main() -> None:
             reasons[(why or "")[:70]] += 1
         if ok:
             traj = out.motion.trajectory
-            rep = check_trajectory(model, traj, {"target": target, **{f"o{k}": m for k, m in enumerate(others)}},
-                                   tool=tool, T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
-                                   allow_tool_with=("target",), interaction_from=traj.segments[4][1],
-                                   finger=out.motion.finger_opening)
+            rep = check_trajectory(
+                model,
+                traj,
+                {"target": target, **{f"o{k}": m for k, m in enumerate(others)}},
+                tool=tool,
+                T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
+                allow_tool_with=("target",),
+                interaction_from=traj.segments[4][1],
+                finger=out.motion.finger_opening,
+            )
             checked.append(rep.collision_free)
-        print(f"{i:3d} {task:6s} {tool_o.category:12s} -> {tgt.category:8s} {'ok  ' if ok else 'FAIL'} {dt:6.2f} s"
-              + ("" if ok else f"  {why[:80] if why else ''}"))
+            if not rep.collision_free:
+                print(f"    independent check: collision {rep.first_collision}")
+        print(
+            f"{i:3d} {task:6s} {tool_o.category:12s} -> {tgt.category:8s} {'ok  ' if ok else 'FAIL'} {dt:6.2f} s"
+            + ("" if ok else f"  {why[:80] if why else ''}")
+        )
     t = np.array(times)
     print(f"\n== Planning on {n} scenes (key poses + grasps + motion), 2 cores ==")
-    print(f"median {np.median(t):.2f} s, p90 {np.percentile(t, 90):.2f} s (median <= 1 s: "
-          f"{'PASS' if np.median(t) <= 1.0 else 'FAIL'})")
+    print(
+        f"median {np.median(t):.2f} s, p90 {np.percentile(t, 90):.2f} s (median <= 1 s: "
+        f"{'PASS' if np.median(t) <= 1.0 else 'FAIL'})"
+    )
     for task in PLANNED_TASKS:
         v = by_task.get(task, [])
         if v:
             print(f"  {task:6s} success {np.mean(v):5.0%} ({sum(v)}/{len(v)})")
-    print(f"overall success {np.mean([x for v in by_task.values() for x in v]):.0%}; independent re-check "
-          f"collision-free: {sum(checked)}/{len(checked)}")
+    print(
+        f"overall success {np.mean([x for v in by_task.values() for x in v]):.0%}; independent re-check "
+        f"collision-free: {sum(checked)}/{len(checked)}"
+    )
     if reasons:
-        print("failure reasons: " + "; ".join(f"{k} ({c})" for k, c in sorted(reasons.items(), key=lambda x: -x[1])))
+        print(
+            "failure reasons: "
+            + "; ".join(f"{k} ({c})" for k, c in sorted(reasons.items(), key=lambda x: -x[1]))
+        )
     print(f"total {time.perf_counter() - t_all:.1f} s")
 
 

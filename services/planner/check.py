@@ -96,10 +96,18 @@ class CheckReport:
     waypoints_checked: int
 
 
-def check_trajectory(model: PandaModel, traj: Trajectory, obstacles: dict[str, trimesh.Trimesh],
-                     tool: trimesh.Trimesh | None = None, T_hand_tool: np.ndarray | None = None,
-                     attach_after: str = "grasp", allow_tool_with: tuple[str, ...] = (),
-                     interaction_from: int | None = None, table_z: float = 0.0, finger: float = 0.04) -> CheckReport:
+def check_trajectory(
+    model: PandaModel,
+    traj: Trajectory,
+    obstacles: dict[str, trimesh.Trimesh],
+    tool: trimesh.Trimesh | None = None,
+    T_hand_tool: np.ndarray | None = None,
+    attach_after: str = "grasp",
+    allow_tool_with: tuple[str, ...] = (),
+    interaction_from: int | None = None,
+    table_z: float = 0.0,
+    finger: float = 0.04,
+) -> CheckReport:
     """Collision-check every waypoint of ``traj``.
 
     Robot links vs ``obstacles`` (world-frame meshes by name) and the table top at ``table_z`` (the base link
@@ -127,8 +135,12 @@ def check_trajectory(model: PandaModel, traj: Trajectory, obstacles: dict[str, t
             hit, names = static.in_collision_single(mesh, transform=T, return_names=True)
             if hit:
                 return CheckReport(False, {"waypoint": i, "link": link, "with": sorted(names)}, i + 1)
-            if tool is not None and not attached and link not in hand_links and tool_cm.in_collision_single(
-                    mesh, transform=T):
+            if (
+                tool is not None
+                and not attached
+                and link not in hand_links
+                and tool_cm.in_collision_single(mesh, transform=T)
+            ):
                 return CheckReport(False, {"waypoint": i, "link": link, "with": ["tool"]}, i + 1)
         if attached:
             T = poses["panda_hand"] @ T_hand_tool

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from services.planner.check import PandaModel, check_trajectory
 from services.planner.config import KeyPoseSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
 from services.planner.keyposes import RegionGeometry, key_poses
@@ -92,7 +93,27 @@ def plan_tool_use(
             for k in key_poses(task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction).poses
         ]
 
-    res = PandaPlanner(motion).plan(start_q, tool, target, grasps, poses, obstacles)
+    model = PandaModel()
+    named = {"target": target, **{f"obstacle{i}": m for i, m in enumerate(obstacles)}}
+
+    def recheck(traj, grasp: Grasp) -> str | None:
+        """Independent re-check (own FK + FCL) of a planned trajectory; a reason if it collides."""
+        inter = traj.segments[4][1] if len(traj.segments) > 4 else None
+        rep = check_trajectory(
+            model,
+            traj,
+            named,
+            tool=tool,
+            T_hand_tool=np.linalg.inv(grasp.T_world_ee),
+            allow_tool_with=("target",),
+            interaction_from=inter,
+            finger=grasp.opening,
+        )
+        return (
+            None if rep.collision_free else f"independent re-check found a collision: {rep.first_collision}"
+        )
+
+    res = PandaPlanner(motion).plan(start_q, tool, target, grasps, poses, obstacles, validator=recheck)
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction)

@@ -41,6 +41,7 @@ class MotionConfig:
     retreat_height: float = 0.08
     timeout: float = 60.0
     max_attempts: int = 40
+    seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory
 
 
 @dataclass
@@ -158,9 +159,12 @@ class PandaPlanner:
         obstacles: Sequence[trimesh.Trimesh] = (),
         point_cloud: np.ndarray | None = None,
         table: tuple[tuple[float, float], tuple[float, float]] = ((-0.25, 1.05), (-0.65, 0.65)),
+        validator: Callable[[Trajectory, Grasp], str | None] | None = None,
     ) -> MotionResult:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
-        [(name, M)], turned into end-effector poses M · T_world_ee(grasp)."""
+        [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
+        (an independent re-check) may reject a planned trajectory with a reason; the attempt then counts as
+        failed and the next grasp / variant is tried."""
         cfg = self.cfg
         q = np.asarray(start_q, dtype=np.float64)
         if q.shape == (7,):
@@ -183,7 +187,12 @@ class PandaPlanner:
             if bad:
                 failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
                 continue
+            import mplib
+
+            mplib.set_global_seed(cfg.seed + attempt)
             res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table)
+            if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
+                res = {"step": "re-check", "reason": why}
             if isinstance(res, Trajectory):
                 return MotionResult(
                     True, res, grasp, ee, variant, failures, time.perf_counter() - t0, grasp.opening

@@ -94,3 +94,14 @@ def test_grasp_region_wider_than_the_gripper_is_refused():
     _, target = _placed("peg", (0.55, -0.2))
     with pytest.raises(InvalidInputError, match="max opening"):
         plan_tool_use("pound", big, target, region, region, region)
+
+
+def test_the_same_request_plans_the_same_trajectory():
+    (tc, gp, fp, tat, tyaw), (gc, tp, gat) = CASES["pound"]
+    tm_, tool = _placed(tc, tat, tyaw)
+    gm_, target = _placed(gc, gat)
+    regions = (_region(tm_, tool, gp), _region(tm_, tool, fp), _region(gm_, target, tp))
+    a = plan_tool_use("pound", tool, target, *regions)
+    b = plan_tool_use("pound", tool, target, *regions)
+    assert a.success and b.success
+    np.testing.assert_array_equal(a.motion.trajectory.positions, b.motion.trajectory.positions)

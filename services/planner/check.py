@@ -118,34 +118,40 @@ def check_trajectory(
     static = CollisionManager()
     for name, mesh in obstacles.items():
         static.add_object(name, mesh)
-    tool_cm = CollisionManager()
+    robot = CollisionManager()
+    hulls = {}
+    for link, (mesh, _) in model.meshes.items():
+        robot.add_object(link, mesh)
+        hulls[link] = mesh.convex_hull.vertices  # the lowest point of a mesh is a hull vertex
+    tool_static = CollisionManager()
+    carried = CollisionManager()
     if tool is not None:
-        tool_cm.add_object("tool", tool)
+        tool_static.add_object("tool", tool)
+        carried.add_object("tool", tool)
     attach_at = next((b for n, _, b in traj.segments if n == attach_after), None)
     hand_links = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}
     for i, q in enumerate(traj.positions):
         attached = tool is not None and attach_at is not None and i >= attach_at - 1
         poses = model.fk(q, finger)
-        for link, (mesh, off) in model.meshes.items():
+        for link, (_, off) in model.meshes.items():
             T = poses[link] @ off
-            if link != "panda_link0":
-                v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
-                if v[:, 2].min() < table_z - 1e-3:
-                    return CheckReport(False, {"waypoint": i, "link": link, "with": "table"}, i + 1)
-            hit, names = static.in_collision_single(mesh, transform=T, return_names=True)
+            robot.set_transform(link, T)
+            if link != "panda_link0" and (hulls[link] @ T[:3, :3].T + T[:3, 3])[:, 2].min() < table_z - 1e-3:
+                return CheckReport(False, {"waypoint": i, "link": link, "with": "table"}, i + 1)
+        if obstacles:
+            hit, pairs = robot.in_collision_other(static, return_names=True)
             if hit:
-                return CheckReport(False, {"waypoint": i, "link": link, "with": sorted(names)}, i + 1)
-            if (
-                tool is not None
-                and not attached
-                and link not in hand_links
-                and tool_cm.in_collision_single(mesh, transform=T)
-            ):
-                return CheckReport(False, {"waypoint": i, "link": link, "with": ["tool"]}, i + 1)
-        if attached:
-            T = poses["panda_hand"] @ T_hand_tool
-            hit, names = static.in_collision_single(tool, transform=T, return_names=True)
-            names = set(names)
+                link, other = sorted(pairs)[0]
+                return CheckReport(False, {"waypoint": i, "link": link, "with": [other]}, i + 1)
+        if tool is not None and not attached:
+            hit, pairs = robot.in_collision_other(tool_static, return_names=True)
+            bad = sorted(link for link, _ in pairs if link not in hand_links)
+            if hit and bad:
+                return CheckReport(False, {"waypoint": i, "link": bad[0], "with": ["tool"]}, i + 1)
+        if attached and obstacles:
+            carried.set_transform("tool", poses["panda_hand"] @ T_hand_tool)
+            hit, pairs = carried.in_collision_other(static, return_names=True)
+            names = {o for _, o in pairs}
             if interaction_from is not None and i >= interaction_from:
                 names -= set(allow_tool_with)
             if hit and names:

@@ -18,6 +18,7 @@ class KeyPoseSettings(BaseSettings):
     insert_distance: float = Field(0.10, gt=0, description="post-insert motion along the insertion vector")
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
+    table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")
     sweep_distance: float = Field(0.15, gt=0, description="post-sweep motion along the sweep direction")
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(

@@ -72,8 +72,9 @@ def plan_tool_use(
     """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target."""
     s = settings or KeyPoseSettings()
     obstacles = obstacles or []
+    tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     t0 = time.perf_counter()
-    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction)
+    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts)
     t1 = time.perf_counter()
     sampler = sampler or AntipodalSampler()
     grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target, *obstacles])
@@ -90,7 +91,9 @@ def plan_tool_use(
     def poses(variant: int) -> list[tuple[str, np.ndarray]]:
         return [
             (k.name, k.M)
-            for k in key_poses(task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction).poses
+            for k in key_poses(
+                task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts
+            ).poses
         ]
 
     model = PandaModel()
@@ -116,7 +119,7 @@ def plan_tool_use(
     res = PandaPlanner(motion).plan(start_q, tool, target, grasps, poses, obstacles, validator=recheck)
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
-    plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction)
+    plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts)
     failure = None if res.success else "; ".join(f"{f['step']}: {f['reason']}" for f in res.failures[-3:])
     return PlanOutput(
         task, res.success, _kp(plan), res.grasp, res.ee_poses, res, len(grasps), timings, failure

@@ -69,20 +69,25 @@ class RegionGeometry:
         a = axes[k]
         return a if a @ m >= 0 else -a
 
-    def face_normals(self, lever: np.ndarray | None = None, min_support: float = 0.02) -> list[np.ndarray]:
+    def face_normals(
+        self, lever: np.ndarray | None = None, toward: np.ndarray | None = None, min_support: float = 0.02
+    ) -> list[np.ndarray]:
         """Candidate contact-face normals, best first: the six signed OBB axes ranked by the share of region
-        normals within 30° of them (the face must exist) times, given a ``lever`` direction (grasp →
-        function), how perpendicular they are to it (a striking or pushing face faces across the lever).
-        The mean normal leads when it is well defined (a single face)."""
+        normals within 30° of them (the face must exist), times — given a ``lever`` direction (grasp →
+        function) — how perpendicular they are to it (a striking or pushing face faces across the lever),
+        times — given the direction the face must end up facing (``toward``) — how little the tool has to
+        turn (a hammer lying flat strikes with a side face, not by being turned upside down, which would put
+        the hand under it). The mean normal leads when it is well defined (a single face)."""
         axes = np.concatenate([self.obb.rotation.T, -self.obb.rotation.T])
         support = (self.normals @ axes.T > np.cos(np.radians(30))).mean(axis=0)
         perp = (
             np.ones(6) if lever is None else 1.0 - np.abs(axes @ (lever / max(np.linalg.norm(lever), 1e-12)))
         )
-        order = np.argsort(-(support * (0.25 + perp)), kind="stable")
+        turn = np.ones(6) if toward is None else 0.1 + (1.0 + axes @ (toward / np.linalg.norm(toward))) / 2
+        order = np.argsort(-(support * (0.25 + perp) * turn), kind="stable")
         out = [axes[i] for i in order if support[i] >= min_support]
         m = self.normals.mean(axis=0)
-        if np.linalg.norm(m) >= 0.5:
+        if np.linalg.norm(m) >= 0.5 and (toward is None or m @ toward > -0.5):
             out.insert(0, m / np.linalg.norm(m))
         return out or [self.normal()]
 
@@ -173,8 +178,8 @@ def pound(
     """Pre-pound: tool function normal opposite the target's, regions ``pound_offset`` apart; post: touching.
     The tool's striking face is a candidate from :meth:`RegionGeometry.face_normals` (variant-enumerated)."""
     lever = None if grasp is None else tool_fn.centroid - grasp.centroid
-    nA, rest = _pick(tool_fn.face_normals(lever), variant)
     nB = target_fn.normal()
+    nA, rest = _pick(tool_fn.face_normals(lever, toward=-nB), variant)
     R = _align_with_opposite(nA, nB, rest)
     cA = tool_fn.centroid
     top = float((target_fn.points @ nB).max())  # the target surface, along its normal
@@ -325,21 +330,27 @@ def sweep(
     direction: np.ndarray = np.array([0.0, 1.0, 0.0]),
     variant: int = 0,
     grasp: RegionGeometry | None = None,
+    tool_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: ``sweep_distance`` along the (horizontal) sweep direction. Default direction: the robot's
-    left (+y)."""
+    left (+y). With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table
+    by ``table_clearance``."""
     d = np.asarray(direction, dtype=np.float64) * [1.0, 1.0, 0.0]
     if np.linalg.norm(d) < 1e-9:
         raise InvalidInputError("sweep_direction", "must have a horizontal component")
     d /= np.linalg.norm(d)
     lever = None if grasp is None else tool_fn.centroid - grasp.centroid
-    nA, rest = _pick(tool_fn.face_normals(lever), variant)
+    nA, rest = _pick(tool_fn.face_normals(lever, toward=d), variant)
     p, ns = sweep_normal(target_fn, d, rest)
     R = _align_with_opposite(nA, ns, rest)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns
     pre = _motion(R, cA, p + (s.sweep_offset - reach) * ns)
+    if tool_points is not None:  # the whole tool slides over the table, never into it
+        low = float((tool_points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
+        if low < s.table_clearance:
+            pre = _shift(pre, (s.table_clearance - low) * UP)
     post = _shift(pre, s.sweep_distance * d)
     con = {
         "tool_normal": (R @ nA).tolist(),
@@ -449,8 +460,10 @@ def key_poses(
     settings: KeyPoseSettings | None = None,
     variant: int = 0,
     sweep_direction: np.ndarray | None = None,
+    tool_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
-    """Key poses for ``task`` in {pound, cut, lift, sweep, pour}."""
+    """Key poses for ``task`` in {pound, cut, lift, sweep, pour}; ``tool_points`` (N, 3) world points of the
+    whole tool let sweeping keep it above the table."""
     s = settings or KeyPoseSettings()
     if task == "pound":
         return pound(tool_fn, target_fn, s, variant, tool_grasp)
@@ -465,6 +478,8 @@ def key_poses(
             s,
             np.array([0.0, 1.0, 0.0]) if sweep_direction is None else sweep_direction,
             variant,
+            tool_grasp,
+            tool_points,
         )
     if task == "pour":
         return pour(tool_fn, tool_grasp, target_fn, s, variant)

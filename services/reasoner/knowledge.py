@@ -264,7 +264,7 @@ def geometry(c: Candidate, target: Candidate | None) -> dict[str, float]:
             ("elongated", "slender", "thin", "wide", "flat", "hollow", "mass", "rigid_size"), 0.0
         )
     q = p - p.mean(axis=0)
-    _, s, vt = np.linalg.svd(q[:: max(1, len(q) // 4000)], full_matrices=False)
+    _, _, vt = np.linalg.svd(q[:: max(1, len(q) // 4000)], full_matrices=False)
     ext = np.ptp(q @ vt.T, axis=0)  # extents along principal axes, descending
     L, M, S = (float(x) + 1e-4 for x in ext)
     t_size = 0.1 if target is None else float(np.linalg.norm(np.ptp(target.points, axis=0))) + 1e-4

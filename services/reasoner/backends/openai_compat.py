@@ -17,7 +17,7 @@ from tenacity import RetryError, retry, retry_if_exception, stop_after_attempt, 
 from services.reasoner.backends.base import BackendError
 
 
-class _Transient(Exception):
+class _TransientError(Exception):
     pass
 
 
@@ -89,7 +89,7 @@ class OpenAICompatible:
         body = {"model": self.model, "messages": messages, "temperature": self.temperature}
 
         @retry(
-            retry=retry_if_exception(lambda e: isinstance(e, _Transient)),
+            retry=retry_if_exception(lambda e: isinstance(e, _TransientError)),
             stop=stop_after_attempt(self.max_attempts),
             wait=wait_exponential(multiplier=self.backoff, max=30 * self.backoff),
             reraise=False,
@@ -101,9 +101,9 @@ class OpenAICompatible:
                     f"{self.base_url}/chat/completions", json=body, headers=headers, timeout=self.timeout
                 )
             except (httpx.TimeoutException, httpx.TransportError) as exc:
-                raise _Transient(f"{type(exc).__name__}: {exc}") from exc
+                raise _TransientError(f"{type(exc).__name__}: {exc}") from exc
             if r.status_code == 429 or r.status_code >= 500:
-                raise _Transient(f"HTTP {r.status_code}: {r.text[:200]}")
+                raise _TransientError(f"HTTP {r.status_code}: {r.text[:200]}")
             if r.status_code >= 400:
                 raise BackendError(
                     f"{self.base_url} refused the request: HTTP {r.status_code}: {r.text[:300]}"

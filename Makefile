@@ -28,6 +28,7 @@ bench: install
 	$(BIN)/python bench/render.py
 	$(BIN)/python bench/grounding.py --quick
 	$(BIN)/python bench/planning.py --quick
+	$(BIN)/python bench/selection.py --quick
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-EXTRAS ?= simulator,grounder,reconstructor,planner,reasoner,gateway,dev
+EXTRAS ?= simulator,grounder,reconstructor,planner,reasoner,segmenter,gateway,dev
 DEMO_DIR ?= out/scene-cut-3
 
 .PHONY: install demo test lint bench clean

@@ -1,0 +1,41 @@
+"""Qwen3-VL through the production loader on a tiny random model (the answers are noise; the path is real)."""
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchvision")
+from services.reasoner.backends.qwen3vl import Qwen3VL  # noqa: E402
+from services.reasoner.core import ReasonerError, select_tool  # noqa: E402
+from services.reasoner.parsing import AnswerError  # noqa: E402
+from tests.tiny_models import build_tiny_qwen3vl  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def vlm(tmp_path_factory):
+    return Qwen3VL(build_tiny_qwen3vl(tmp_path_factory.mktemp("qwen")), max_new_tokens=6)
+
+
+def _png(h=64, w=96):
+    buf = io.BytesIO()
+    Image.fromarray((np.random.default_rng(0).random((h, w, 3)) * 255).astype(np.uint8)).save(
+        buf, format="PNG"
+    )
+    return buf.getvalue()
+
+
+def test_chat_with_an_image_generates_bounded_text(vlm):
+    out = vlm.chat("You are a vision assistant.", "List the objects.", [_png()])
+    assert isinstance(out, str)
+    ids = vlm.processor.tokenizer(out, add_special_tokens=False)["input_ids"]
+    assert len(ids) <= 6 + 2  # max_new_tokens (decoding may merge or split a byte or two)
+
+
+def test_an_unusable_answer_is_rejected_not_passed_on(vlm):
+    with pytest.raises(AnswerError):
+        vlm.ask_boxes(np.zeros((40, 60, 3), np.uint8), "handle")
+    with pytest.raises(ReasonerError, match="no valid answer"):
+        select_tool(vlm, _png(), "cut the cake", {"cake": ["frosting"], "plate": ["rim"]}, max_reasks=1)

@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 EXTRAS ?= simulator,grounder,reconstructor,planner,reasoner,segmenter,gateway,dev
-DEMO_DIR ?= out/scene-cut-3
+DEMO_DIR ?= out/demo
 
 .PHONY: install demo test lint bench clean
 
@@ -13,8 +13,8 @@ $(VENV)/.installed: pyproject.toml constraints.txt scripts/bootstrap.sh
 install: $(VENV)/.installed
 
 demo: install
-	$(BIN)/grow2 scene sample --task cut --seed 3 --occlusion 0.3 --out $(DEMO_DIR) --overwrite
-	$(BIN)/grow2 scene show $(DEMO_DIR)
+	$(BIN)/grow2 demo --out $(DEMO_DIR)
+	$(BIN)/grow2 scene show $(DEMO_DIR)/scene
 
 lint: install
 	$(BIN)/ruff check .

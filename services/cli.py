@@ -82,5 +82,45 @@ def scene_show(
     typer.echo(str(path))
 
 
+@app.command("demo")
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for result.json, overlay.png and view.html.")] = Path(
+        "out/demo"
+    ),
+    task: Annotated[str, typer.Option(help="Task of the bundled scene-kit scene.")] = "pound",
+    seed: Annotated[int, typer.Option(help="Scene seed.")] = 2,
+    reconstructor: Annotated[str, typer.Option(help="classical (default) or oracle.")] = "classical",
+    plan: Annotated[bool, typer.Option(help="Plan a Panda trajectory.")] = True,
+) -> None:
+    """Run the whole pipeline in embedded mode on a scene-kit scene and write its result and figures."""
+    import json as _json
+
+    from services.pipeline.embedded import ground_scene
+    from services.pipeline.report import html_view, overlay_png
+    from services.simulator.io import write_scene
+    from services.simulator.scene import sample_scene
+
+    if reconstructor not in ("classical", "oracle"):
+        _fail(f"unknown reconstructor {reconstructor!r} (classical or oracle)")
+    try:
+        scene = sample_scene(task, seed, occlusion=0.3)
+    except Grow2Error as exc:
+        _fail(str(exc))
+    out.mkdir(parents=True, exist_ok=True)
+    write_scene(scene, out / "scene", overwrite=True)
+    result = ground_scene(scene, reconstructor=reconstructor, plan=plan)
+    overlay_png(result, out / "overlay.png")
+    html_view(result, out / "view.html")
+    result.pop("_arrays")
+    (out / "result.json").write_text(_json.dumps(result, indent=1, default=float) + "\n")
+    sel = result["selection"]
+    ok = result.get("plan", {}).get("success")
+    typer.echo(
+        f"{scene.instruction!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "
+        f"target {sel['target']} ({sel['target_part']}); regions {sorted(result['regions'])}; "
+        f"plan {'ok' if ok else 'none' if ok is None else 'failed'} -> {out}"
+    )
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

@@ -68,6 +68,7 @@ def plan_tool_use(
     motion: MotionConfig | None = None,
     sweep_direction: np.ndarray | None = None,
     with_motion: bool = True,
+    point_cloud: np.ndarray | None = None,
 ) -> PlanOutput:
     """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target."""
     s = settings or KeyPoseSettings()
@@ -116,7 +117,9 @@ def plan_tool_use(
             None if rep.collision_free else f"independent re-check found a collision: {rep.first_collision}"
         )
 
-    res = PandaPlanner(motion).plan(start_q, tool, target, grasps, poses, obstacles, validator=recheck)
+    res = PandaPlanner(motion).plan(
+        start_q, tool, target, grasps, poses, obstacles, point_cloud=point_cloud, validator=recheck
+    )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts)

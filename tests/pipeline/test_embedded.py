@@ -1,0 +1,44 @@
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from services.cli import app
+from services.pipeline.embedded import ground_scene
+from services.simulator.scene import sample_scene
+
+pytestmark = pytest.mark.slow
+
+
+def test_embedded_pipeline_grounds_and_plans_a_scene():
+    s = sample_scene("pound", 2, occlusion=0.3)
+    r = ground_scene(s, reconstructor="oracle")
+    sel = r["selection"]
+    assert sel["tool"] in r["answer_key"]["acceptable_tools"] and sel["target"] == s.target.category
+    assert set(r["regions"]) == {"tool_grasp", "tool_function", "target_function"}
+    # The target's head region sits at the top of the peg, in the world frame.
+    head = r["regions"]["target_function"]["centroid_world"]
+    peg = s.target.world_vertices()
+    assert abs(head[2] - peg[:, 2].max()) < 0.01
+    assert r["plan"]["success"] and r["plan"]["trajectory"]["positions"]
+    assert r["backends"]["reasoner"] == "knowledge" and "oracle" in r["backends"]["segmenter"]
+    assert all(v >= 0 for v in r["timings"].values())
+    # Same request, same answer.
+    r2 = ground_scene(s, reconstructor="oracle")
+    assert r2["selection"] == sel and r2["regions"].keys() == r["regions"].keys()
+    np.testing.assert_allclose(
+        r2["regions"]["tool_function"]["centroid_world"], r["regions"]["tool_function"]["centroid_world"]
+    )
+
+
+def test_grow2_demo_writes_result_overlay_and_html(tmp_path):
+    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--no-plan"])
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["selection"]["tool"] and result["regions"]
+    assert (tmp_path / "overlay.png").stat().st_size > 10_000
+    html = (tmp_path / "view.html").read_text()
+    assert "<canvas" in html and "http" not in html.split("<script>")[1]  # self-contained
+    bad = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--reconstructor", "nerf"])
+    assert bad.exit_code != 0 and "unknown reconstructor" in bad.output

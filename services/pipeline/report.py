@@ -71,7 +71,7 @@ def html_view(result: dict, path: Path) -> None:
     sets, legend = [], []
     for key, region in a["regions"].items():
         pts = region.points_world[:: max(1, len(region.points_world) // 3000)]
-        col = "rgb(%d,%d,%d)" % COLORS[key]
+        col = "rgb({},{},{})".format(*COLORS[key])
         sets.append({"p": np.round(pts, 4).tolist(), "c": col, "r": 2})
         legend.append([key.replace("_", " "), col])
     plan = result.get("plan") or {}

@@ -60,9 +60,14 @@ class Registration:
 
 
 def visible_points(
-    vertices: np.ndarray, faces: np.ndarray, intrinsics: Intrinsics, stride: int = 1
-) -> np.ndarray:
-    """(N, 3) camera-frame points of the mesh surface visible from the observing camera (identity pose)."""
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    intrinsics: Intrinsics,
+    stride: int = 1,
+    with_normals: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """(N, 3) camera-frame points of the mesh surface visible from the observing camera (identity pose), and
+    with ``with_normals`` their exact face normals (N, 3), turned towards the camera."""
     K = intrinsics
     if stride > 1:
         K = Intrinsics(
@@ -73,18 +78,33 @@ def visible_points(
             width=max(1, K.width // stride),
             height=max(1, K.height // stride),
         )
-    out = RaycastRenderer([RenderMesh(vertices, faces, 1)]).render(K, [np.eye(4)])
+    r = RaycastRenderer([RenderMesh(vertices, faces, 1)])
+    out = r.render(K, [np.eye(4)])
     hit = out.hit[0]
-    return pixel_rays(K)[hit] * out.depth[0][hit, None].astype(np.float64)  # camera at the origin
+    pts = pixel_rays(K)[hit] * out.depth[0][hit, None].astype(np.float64)  # camera at the origin
+    if not with_normals:
+        return pts
+    n = r.face_normals[out.triangle[0][hit]]
+    n[np.einsum("ij,ij->i", n, pts) > 0] *= -1.0
+    return pts, n
 
 
-def _pyramid(points: np.ndarray, voxels: list[float]) -> list[o3d.geometry.PointCloud]:
-    """Voxel-downsampled clouds with normals for each voxel size. Normals are estimated once, on the finest
-    cloud, and averaged into the coarser ones (open3d's voxel_down_sample averages them)."""
+def _pyramid(
+    points: np.ndarray, voxels: list[float], normals: np.ndarray | None = None
+) -> list[o3d.geometry.PointCloud]:
+    """Voxel-downsampled clouds with normals for each voxel size. Given ``normals`` are averaged into the
+    voxels; otherwise they are estimated once, on the finest cloud, and averaged into the coarser ones
+    (open3d's voxel_down_sample averages them)."""
     fine_v = min(voxels)
-    fine = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(fine_v)
-    fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=fine_v * 3, max_nn=30))
-    fine.orient_normals_towards_camera_location(np.zeros(3))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    if normals is not None:
+        pcd.normals = o3d.utility.Vector3dVector(normals)
+    fine = pcd.voxel_down_sample(fine_v)
+    if normals is None:
+        fine.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=fine_v * 3, max_nn=30))
+        fine.orient_normals_towards_camera_location(np.zeros(3))
+    else:
+        fine.normalize_normals()
     out = []
     for v in voxels:
         if v == fine_v:
@@ -116,7 +136,7 @@ def register(
     observed = observed[np.isfinite(observed).all(axis=1)]
     if len(observed) < 10:
         raise InvalidInputError("observed", f"only {len(observed)} valid observed points (need >= 10)")
-    source_pts = visible_points(vertices, faces, intrinsics, cfg.render_stride)
+    source_pts, source_n = visible_points(vertices, faces, intrinsics, cfg.render_stride, with_normals=True)
     if len(source_pts) < 10:
         return Registration(
             np.eye(4),
@@ -135,7 +155,7 @@ def register(
     used_global = False
     coarse = cfg.scales[0] * voxel
     voxels = [sc * voxel for sc in cfg.scales]
-    src_pyr, tgt_pyr = _pyramid(source_pts, voxels), _pyramid(observed, voxels)
+    src_pyr, tgt_pyr = _pyramid(source_pts, voxels, source_n), _pyramid(observed, voxels)
     src_c, tgt_c = src_pyr[0], tgt_pyr[0]
     est = o3d.pipelines.registration.TransformationEstimationPointToPlane()
     crit = o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=cfg.max_iterations[0])

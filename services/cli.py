@@ -82,6 +82,31 @@ def scene_show(
     typer.echo(str(path))
 
 
+@app.command("serve")
+def serve(
+    host: Annotated[str, typer.Option(help="Bind address.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="Port.")] = 8000,
+) -> None:
+    """Run the HTTP gateway (uvicorn); embedded mode until a broker is configured."""
+    import uvicorn
+
+    uvicorn.run("services.gateway.app:app", host=host, port=port)
+
+
+@app.command("openapi")
+def openapi_cmd(
+    out: Annotated[Path | None, typer.Option(help="Write here instead of stdout.")] = None,
+) -> None:
+    """Print (or write) the gateway's OpenAPI document as JSON."""
+    from services.gateway.app import create_app
+
+    text = json.dumps(create_app().openapi(), indent=2, sort_keys=True) + "\n"
+    if out is None:
+        typer.echo(text, nl=False)
+    else:
+        out.write_text(text)
+
+
 @app.command("demo")
 def demo(
     out: Annotated[Path, typer.Option(help="Folder for result.json, overlay.png and view.html.")] = Path(

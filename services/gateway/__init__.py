@@ -1,0 +1,1 @@
+"""FastAPI gateway (no torch in its own imports; embedded mode pulls the stage code in-process)."""

@@ -18,7 +18,6 @@ import numpy as np
 import trimesh
 
 from services.common.errors import InvalidInputError
-from services.grounder.region import sample_surface
 from services.planner.check import PandaModel, check_trajectory
 from services.planner.core import PLANNED_TASKS, plan_tool_use
 from services.planner.keyposes import RegionGeometry
@@ -33,11 +32,8 @@ def _world_mesh(o) -> trimesh.Trimesh:
 
 
 def _region(o, part: str, n: int = 3000) -> RegionGeometry:
-    v = o.mesh.vertices @ o.T_world_object[:3, :3].T + o.T_world_object[:3, 3]
     faces = o.mesh.faces[o.mesh.face_part == o.mesh.part_names.index(part)]
-    pts, fi = sample_surface(v, faces, n)
-    tri = v[faces[fi]]
-    return RegionGeometry.from_points(pts, np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    return RegionGeometry.from_faces(o.world_vertices(), faces, n)
 
 
 def main() -> None:

@@ -45,6 +45,19 @@ class Intrinsics(BaseModel):
         """(3, 3) float64 camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    def downscaled(self, factor: int) -> Intrinsics:
+        """The same camera at 1/``factor`` resolution (for cheap low-resolution estimates)."""
+        if factor <= 1:
+            return self
+        return Intrinsics(
+            fx=self.fx / factor,
+            fy=self.fy / factor,
+            cx=self.cx / factor,
+            cy=self.cy / factor,
+            width=max(1, self.width // factor),
+            height=max(1, self.height // factor),
+        )
+
     @classmethod
     def from_fov(cls, width: int, height: int, fov_x_deg: float) -> Intrinsics:
         """Square pixels, principal point at the image centre, horizontal field of view in degrees."""

@@ -68,16 +68,7 @@ def visible_points(
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, 3) camera-frame points of the mesh surface visible from the observing camera (identity pose), and
     with ``with_normals`` their exact face normals (N, 3), turned towards the camera."""
-    K = intrinsics
-    if stride > 1:
-        K = Intrinsics(
-            fx=K.fx / stride,
-            fy=K.fy / stride,
-            cx=K.cx / stride,
-            cy=K.cy / stride,
-            width=max(1, K.width // stride),
-            height=max(1, K.height // stride),
-        )
+    K = intrinsics.downscaled(stride)
     r = RaycastRenderer([RenderMesh(vertices, faces, 1)])
     out = r.render(K, [np.eye(4)])
     hit = out.hit[0]

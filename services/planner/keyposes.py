@@ -55,6 +55,22 @@ class RegionGeometry:
             raise InvalidInputError("region.normals", f"expected {p.shape}, got {n.shape}")
         return cls(p, n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12), OBB.from_points(p))
 
+    @classmethod
+    def from_faces(
+        cls, vertices: np.ndarray, faces: np.ndarray, n: int = 3000, seed: int = 0
+    ) -> RegionGeometry:
+        """A region sampled area-uniformly on mesh ``faces`` (world frame), with their face normals — e.g. the
+        ground-truth faces of a scene-kit part."""
+        from services.grounder.region import sample_surface
+
+        v = np.asarray(vertices, dtype=np.float64)
+        faces = np.asarray(faces)
+        if len(faces) == 0:
+            raise InvalidInputError("region.faces", "no faces")
+        pts, fi = sample_surface(v, faces, n, seed=seed)
+        tri = v[faces[fi]]
+        return cls.from_points(pts, np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+
     @property
     def centroid(self) -> np.ndarray:
         return self.points.mean(axis=0)

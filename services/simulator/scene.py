@@ -300,14 +300,7 @@ def _sample_camera(scene: Scene, rng: np.random.Generator, low: bool = False) ->
     centres = np.array([o.T_world_object[:3, 3] for o in scene.objects])
     lo = np.min([o.world_vertices().min(0) for o in scene.objects], axis=0)
     hi = np.max([o.world_vertices().max(0) for o in scene.objects], axis=0)
-    small = Intrinsics(
-        fx=scene.intrinsics.fx / 4,
-        fy=scene.intrinsics.fy / 4,
-        cx=scene.intrinsics.cx / 4,
-        cy=scene.intrinsics.cy / 4,
-        width=scene.intrinsics.width // 4,
-        height=scene.intrinsics.height // 4,
-    )
+    small = scene.intrinsics.downscaled(4)
     renderer = RaycastRenderer(scene.render_meshes())
     for attempt in range(cfg.camera_attempts):
         focus = np.array([*((lo[:2] + hi[:2]) / 2 + rng.normal(0, 0.02, 2)), 0.03])
@@ -337,15 +330,7 @@ def _add_occluder(
     key_ids = [scene.target.instance_id] + [a["object_id"] for a in scene.acceptable_tools()]
     occluded = scene.objects[key_ids[0] - 1] if rng.random() < 0.5 else scene.objects[key_ids[1] - 1]
     pool = sorted(c for c in OCCLUDERS if c not in used and c not in spec.tools)
-    intr = scene.intrinsics
-    small = Intrinsics(
-        fx=intr.fx / 4,
-        fy=intr.fy / 4,
-        cx=intr.cx / 4,
-        cy=intr.cy / 4,
-        width=intr.width // 4,
-        height=intr.height // 4,
-    )
+    small = scene.intrinsics.downscaled(4)
     solo = RaycastRenderer(scene.render_meshes(only={occluded.instance_id}))
     base = int((solo.render(small, [scene.T_world_camera]).instance == occluded.instance_id).sum())
     cam_xy = scene.T_world_camera[:2, 3]

@@ -1,7 +1,5 @@
-import numpy as np
 import pytest
 
-from services.grounder.region import sample_surface
 from services.planner.keyposes import RegionGeometry
 from services.simulator.objects import build_object
 from services.simulator.scene import rot_z, translation
@@ -12,11 +10,7 @@ def part_region(category: str, part: str, seed: int = 0, at=(0.5, 0.0), yaw: flo
     m = build_object(category, seed)
     T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
     v = m.vertices @ T[:3, :3].T + T[:3, 3]
-    faces = m.faces[m.face_part == m.part_names.index(part)]
-    pts, fi = sample_surface(v, faces, n, seed=seed)
-    tri = v[faces[fi]]
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    return RegionGeometry.from_points(pts, nrm)
+    return RegionGeometry.from_faces(v, m.faces[m.face_part == m.part_names.index(part)], n, seed=seed)
 
 
 @pytest.fixture

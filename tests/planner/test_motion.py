@@ -3,7 +3,6 @@ import pytest
 import trimesh
 
 from services.common.errors import InvalidInputError
-from services.grounder.region import sample_surface
 from services.planner.check import PandaModel, check_trajectory, pose_error
 from services.planner.core import plan_tool_use
 from services.planner.keyposes import RegionGeometry
@@ -21,11 +20,9 @@ def _placed(cat, at, yaw=0.0, seed=0):
 
 
 def _region(m, tm, part, n=3000):
-    faces = m.faces[m.face_part == m.part_names.index(part)]
-    v = np.asarray(tm.vertices)
-    pts, fi = sample_surface(v, faces, n)
-    tri = v[faces[fi]]
-    return RegionGeometry.from_points(pts, np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    return RegionGeometry.from_faces(
+        np.asarray(tm.vertices), m.faces[m.face_part == m.part_names.index(part)], n
+    )
 
 
 CASES = {

@@ -11,7 +11,9 @@ true part labels rendered at the same poses (oracle), and the real planner. Ever
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,19 +35,17 @@ from services.simulator.scene import Scene
 
 @dataclass
 class StageTimer:
+    """Accumulates wall time per stage name: ``with timer("fuse"): ...``."""
+
     timings: dict = field(default_factory=dict)
 
-    def __call__(self, name: str):
-        timer = self
-
-        class _T:
-            def __enter__(self):
-                self.t = time.perf_counter()
-
-            def __exit__(self, *exc):
-                timer.timings[name] = timer.timings.get(name, 0.0) + time.perf_counter() - self.t
-
-        return _T()
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
 
 
 def ground_scene(
@@ -159,7 +159,6 @@ def ground_scene(
         },
         "warnings": warnings,
     }
-    plan_out = None
     if plan and sel.task_type in PLANNED_TASKS and len(regions) == 3:
         with timer("plan"):
 
@@ -186,7 +185,7 @@ def ground_scene(
                     motion=MotionConfig(timeout=20.0),
                     point_cloud=others[::4],
                 )
-                result["plan"] = {k: v for k, v in plan_out.to_dict().items()}
+                result["plan"] = plan_out.to_dict()
             except Exception as exc:
                 warnings.append(f"planning failed: {exc}")
     elif plan:

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.grounder.region import OBB
+from services.grounder.region import OBB, sample_surface
 from services.planner.config import KeyPoseSettings
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -61,8 +61,6 @@ class RegionGeometry:
     ) -> RegionGeometry:
         """A region sampled area-uniformly on mesh ``faces`` (world frame), with their face normals — e.g. the
         ground-truth faces of a scene-kit part."""
-        from services.grounder.region import sample_surface
-
         v = np.asarray(vertices, dtype=np.float64)
         faces = np.asarray(faces)
         if len(faces) == 0:

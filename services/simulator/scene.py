@@ -96,6 +96,16 @@ class SceneObject:
     def world_vertices(self) -> np.ndarray:
         return transform_points(self.T_world_object, self.mesh.vertices)
 
+    def render_mesh(self) -> RenderMesh:
+        """The object in world frame for the renderer, with its instance id and global part ids."""
+        return RenderMesh(
+            self.world_vertices(),
+            self.mesh.faces,
+            self.instance_id,
+            self.mesh.vertex_colors,
+            np.asarray(self.part_ids)[self.mesh.face_part],
+        )
+
 
 @dataclass
 class Scene:
@@ -149,18 +159,7 @@ class Scene:
             meshes.append(
                 RenderMesh(t.vertices, t.faces, 0, np.tile([0.80, 0.76, 0.70], (len(t.vertices), 1)))
             )
-        for o in self.objects:
-            if only is not None and o.instance_id not in only:
-                continue
-            meshes.append(
-                RenderMesh(
-                    o.world_vertices(),
-                    o.mesh.faces,
-                    o.instance_id,
-                    o.mesh.vertex_colors,
-                    np.asarray(o.part_ids)[o.mesh.face_part],
-                )
-            )
+        meshes += [o.render_mesh() for o in self.objects if only is None or o.instance_id in only]
         return meshes
 
     def render(self) -> RenderResult:
@@ -297,7 +296,6 @@ def sample_scene(
 
 def _sample_camera(scene: Scene, rng: np.random.Generator, low: bool = False) -> np.ndarray:
     cfg = scene.config
-    centres = np.array([o.T_world_object[:3, 3] for o in scene.objects])
     lo = np.min([o.world_vertices().min(0) for o in scene.objects], axis=0)
     hi = np.max([o.world_vertices().max(0) for o in scene.objects], axis=0)
     small = scene.intrinsics.downscaled(4)
@@ -319,7 +317,7 @@ def _sample_camera(scene: Scene, rng: np.random.Generator, low: bool = False) ->
         if counts.min() >= cfg.min_visible_pixels and not np.any(border > 0):
             return T
     raise PlacementError(
-        f"no camera sees all {len(centres)} objects after {cfg.camera_attempts} attempts; use fewer objects"
+        f"no camera sees all {len(scene.objects)} objects after {cfg.camera_attempts} attempts; use fewer objects"
     )
 
 
@@ -355,10 +353,7 @@ def _add_occluder(
             probe = SceneObject(
                 new_id, cat, "distractor", obj_seed, mesh, T, part_ids=[0] * len(mesh.part_names)
             )
-            r = RaycastRenderer(
-                scene.render_meshes(only={occluded.instance_id})
-                + Scene.render_meshes(_with([probe], scene), with_table=False)
-            )
+            r = RaycastRenderer([*scene.render_meshes(only={occluded.instance_id}), probe.render_mesh()])
             seen = int((r.render(small, [scene.T_world_camera]).instance == occluded.instance_id).sum())
             frac = 1.0 - seen / max(base, 1)
             err = abs(frac - level)
@@ -377,12 +372,6 @@ def _add_occluder(
         SceneObject(new_id, cat, "distractor", obj_seed, mesh, T, _next_part_ids(scene.objects, mesh))
     )
     scene.occlusion.update({"object_id": occluded.instance_id, "occluder_id": new_id, "estimate": frac})
-
-
-def _with(objs: list[SceneObject], scene: Scene) -> Scene:
-    return Scene(
-        scene.task, scene.seed, "", 0, False, objs, scene.intrinsics, scene.T_world_camera, {}, scene.config
-    )
 
 
 def _next_part_ids(objects: list[SceneObject], mesh: PartMesh) -> list[int]:

@@ -1,0 +1,392 @@
+"""Job records, progress events, stage outputs, batches, worker heartbeats and metrics.
+
+Two stores with one interface: ``RedisJobStore`` (shared by the gateway and every worker; each transition
+that must happen once is one Lua script) and ``MemoryJobStore`` (embedded mode, one process).
+
+A job's state is its request plus the outputs of the stages that have finished, each stored once under
+``stage`` or ``stage/item`` (first writer wins), so a redelivered task finds its output and does not redo or
+duplicate it. The final status is also written once: succeeded, failed or cancelled.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import defaultdict
+from typing import Any, Protocol
+
+FINAL = ("succeeded", "failed", "cancelled")
+STATUSES = ("queued", "running", *FINAL)
+
+
+def _now() -> float:
+    return time.time()
+
+
+class JobStore(Protocol):
+    """See the module docstring; times are Unix seconds."""
+
+    def create(self, job_id: str, request: dict, meta: dict | None = None) -> None: ...
+    def get(self, job_id: str) -> dict | None: ...
+    def request(self, job_id: str) -> dict: ...
+    def outputs(self, job_id: str) -> dict[str, Any]: ...
+    def stage_start(self, job_id: str, stage: str, item: str | None) -> bool: ...
+    def stage_end(self, job_id: str, stage: str, item: str | None, output: Any, seconds: float) -> bool: ...
+    def finish(
+        self, job_id: str, status: str, result: dict | None = None, error: str | None = None
+    ) -> bool: ...
+    def events(self, job_id: str, after: int = 0) -> list[dict]: ...
+    def active_count(self) -> int: ...
+    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None: ...
+    def get_batch(self, batch_id: str) -> dict | None: ...
+    def heartbeat(self, queue: str, worker: str, info: dict, ttl: float) -> None: ...
+    def workers(self) -> dict[str, list[dict]]: ...
+    def hit_rate_limit(self, key: str, limit: int) -> float | None: ...
+    def metrics(self) -> dict: ...
+    def ping(self) -> bool: ...
+
+
+def _key(stage: str, item: str | None) -> str:
+    return stage if item is None else f"{stage}/{item}"
+
+
+def _event(kind: str, **fields: Any) -> dict:
+    return {"type": kind, "time": _now(), **{k: v for k, v in fields.items() if v is not None}}
+
+
+# ----------------------------------------------------------------------------------------------- in memory
+class MemoryJobStore:
+    """Embedded mode: everything in this process, guarded by one lock."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._jobs: dict[str, dict] = {}
+        self._out: dict[str, dict[str, Any]] = defaultdict(dict)
+        self._events: dict[str, list[dict]] = defaultdict(list)
+        self._batches: dict[str, dict] = {}
+        self._rate: dict[tuple[str, int], int] = defaultdict(int)
+        self._stage_sum: dict[str, float] = defaultdict(float)
+        self._stage_count: dict[str, int] = defaultdict(int)
+        self._outcomes: dict[str, int] = defaultdict(int)
+        self._cond = threading.Condition(self._lock)
+
+    def ping(self) -> bool:
+        return True
+
+    def create(self, job_id: str, request: dict, meta: dict | None = None) -> None:
+        with self._lock:
+            t = _now()
+            self._jobs[job_id] = {
+                "id": job_id,
+                "status": "queued",
+                "stage": None,
+                "created": t,
+                "updated": t,
+                "error": None,
+                "result": None,
+                "request": json.loads(json.dumps(request)),
+                **(meta or {}),
+            }
+            self._events[job_id].append(_event("job", status="queued"))
+
+    def get(self, job_id: str) -> dict | None:
+        with self._lock:
+            j = self._jobs.get(job_id)
+            return None if j is None else {k: v for k, v in j.items() if k != "request"}
+
+    def request(self, job_id: str) -> dict:
+        with self._lock:
+            return self._jobs[job_id]["request"]
+
+    def outputs(self, job_id: str) -> dict[str, Any]:
+        with self._lock:
+            return json.loads(json.dumps(self._out[job_id]))
+
+    def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
+        with self._lock:
+            j = self._jobs.get(job_id)
+            if j is None or j["status"] in FINAL:
+                return False
+            j.update(status="running", stage=stage, updated=_now())
+            self._events[job_id].append(_event("stage_start", stage=stage, item=item))
+            self._cond.notify_all()
+            return True
+
+    def stage_end(self, job_id: str, stage: str, item: str | None, output: Any, seconds: float) -> bool:
+        key = _key(stage, item)
+        with self._lock:
+            if key in self._out[job_id]:
+                return False
+            self._out[job_id][key] = json.loads(json.dumps(output))
+            self._jobs[job_id]["updated"] = _now()
+            self._events[job_id].append(_event("stage_end", stage=stage, item=item, seconds=seconds))
+            self._stage_sum[stage] += seconds
+            self._stage_count[stage] += 1
+            self._cond.notify_all()
+            return True
+
+    def finish(self, job_id: str, status: str, result: dict | None = None, error: str | None = None) -> bool:
+        assert status in FINAL
+        with self._lock:
+            j = self._jobs.get(job_id)
+            if j is None or j["status"] in FINAL:
+                return False
+            t = _now()
+            j.update(status=status, result=result, error=error, updated=t, finished=t)
+            self._events[job_id].append(_event("job", status=status, error=error))
+            self._outcomes[status] += 1
+            self._cond.notify_all()
+            return True
+
+    def events(self, job_id: str, after: int = 0) -> list[dict]:
+        with self._lock:
+            return [{"seq": i + 1, **e} for i, e in enumerate(self._events[job_id]) if i + 1 > after]
+
+    def wait_change(self, timeout: float) -> None:
+        """Block until some job changes (or ``timeout`` s)."""
+        with self._cond:
+            self._cond.wait(timeout)
+
+    def active_count(self) -> int:
+        with self._lock:
+            return sum(j["status"] not in FINAL for j in self._jobs.values())
+
+    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
+        with self._lock:
+            self._batches[batch_id] = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors}
+
+    def get_batch(self, batch_id: str) -> dict | None:
+        with self._lock:
+            return self._batches.get(batch_id)
+
+    def heartbeat(self, queue: str, worker: str, info: dict, ttl: float) -> None:  # pragma: no cover
+        pass
+
+    def workers(self) -> dict[str, list[dict]]:
+        return {}
+
+    def hit_rate_limit(self, key: str, limit: int) -> float | None:
+        window = int(_now() // 60)
+        with self._lock:
+            self._rate[(key, window)] += 1
+            if self._rate[(key, window)] > limit:
+                return 60.0 - _now() % 60
+            return None
+
+    def metrics(self) -> dict:
+        with self._lock:
+            return {
+                "stage_sum": dict(self._stage_sum),
+                "stage_count": dict(self._stage_count),
+                "outcomes": dict(self._outcomes),
+                "active": sum(j["status"] not in FINAL for j in self._jobs.values()),
+            }
+
+
+# ----------------------------------------------------------------------------------------------- Redis
+_STAGE_END = """
+if redis.call('HSETNX', KEYS[2], ARGV[1], ARGV[2]) == 0 then return 0 end
+redis.call('HSET', KEYS[1], 'updated', ARGV[3])
+redis.call('RPUSH', KEYS[3], ARGV[4])
+redis.call('HINCRBYFLOAT', KEYS[4], ARGV[5], ARGV[6])
+redis.call('HINCRBY', KEYS[5], ARGV[5], 1)
+return 1
+"""
+
+_STAGE_START = """
+local s = redis.call('HGET', KEYS[1], 'status')
+if (not s) or s == 'succeeded' or s == 'failed' or s == 'cancelled' then return 0 end
+redis.call('HSET', KEYS[1], 'status', 'running', 'stage', ARGV[1], 'updated', ARGV[2])
+redis.call('RPUSH', KEYS[2], ARGV[3])
+return 1
+"""
+
+_FINISH = """
+local s = redis.call('HGET', KEYS[1], 'status')
+if (not s) or s == 'succeeded' or s == 'failed' or s == 'cancelled' then return 0 end
+redis.call('HSET', KEYS[1], 'status', ARGV[1], 'result', ARGV[2], 'error', ARGV[3], 'updated', ARGV[4],
+           'finished', ARGV[4])
+redis.call('SREM', KEYS[2], ARGV[5])
+redis.call('RPUSH', KEYS[3], ARGV[6])
+redis.call('HINCRBY', KEYS[4], ARGV[1], 1)
+redis.call('EXPIRE', KEYS[1], ARGV[7])
+redis.call('EXPIRE', KEYS[3], ARGV[7])
+redis.call('EXPIRE', KEYS[5], ARGV[7])
+return 1
+"""
+
+
+class RedisJobStore:
+    """Keys under ``grow2:``; job hash ``job:{id}``, outputs ``job:{id}:out``, events ``job:{id}:ev``."""
+
+    P = "grow2:"
+
+    def __init__(self, url: str, ttl: float = 7 * 86400.0) -> None:
+        import redis
+
+        self.r = redis.Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5)
+        self.ttl = int(ttl)
+        self._end = self.r.register_script(_STAGE_END)
+        self._start = self.r.register_script(_STAGE_START)
+        self._finish = self.r.register_script(_FINISH)
+
+    def _k(self, job_id: str, suffix: str = "") -> str:
+        return f"{self.P}job:{job_id}{suffix}"
+
+    def ping(self) -> bool:
+        try:
+            return bool(self.r.ping())
+        except Exception:
+            return False
+
+    def create(self, job_id: str, request: dict, meta: dict | None = None) -> None:
+        t = _now()
+        fields = {
+            "id": job_id,
+            "status": "queued",
+            "created": t,
+            "updated": t,
+            "request": json.dumps(request),
+        }
+        fields.update({k: json.dumps(v) for k, v in (meta or {}).items()})
+        p = self.r.pipeline()
+        p.hset(self._k(job_id), mapping=fields)
+        p.rpush(self._k(job_id, ":ev"), json.dumps(_event("job", status="queued")))
+        p.sadd(f"{self.P}active", job_id)
+        for s in ("", ":ev"):
+            p.expire(self._k(job_id, s), self.ttl)
+        p.execute()
+
+    def get(self, job_id: str) -> dict | None:
+        raw = self.r.hgetall(self._k(job_id))
+        if not raw:
+            return None
+        d = {k.decode(): v.decode() for k, v in raw.items() if k != b"request"}
+        out: dict[str, Any] = {
+            "id": d["id"],
+            "status": d["status"],
+            "stage": d.get("stage") or None,
+            "created": float(d["created"]),
+            "updated": float(d["updated"]),
+            "error": d.get("error") or None,
+            "result": json.loads(d["result"]) if d.get("result") else None,
+        }
+        if "finished" in d:
+            out["finished"] = float(d["finished"])
+        for k in ("batch", "key"):
+            if k in d:
+                out[k] = json.loads(d[k])
+        return out
+
+    def request(self, job_id: str) -> dict:
+        raw = self.r.hget(self._k(job_id), "request")
+        if raw is None:
+            raise KeyError(job_id)
+        return json.loads(raw)
+
+    def outputs(self, job_id: str) -> dict[str, Any]:
+        return {k.decode(): json.loads(v) for k, v in self.r.hgetall(self._k(job_id, ":out")).items()}
+
+    def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
+        ev = json.dumps(_event("stage_start", stage=stage, item=item))
+        return bool(self._start(keys=[self._k(job_id), self._k(job_id, ":ev")], args=[stage, _now(), ev]))
+
+    def stage_end(self, job_id: str, stage: str, item: str | None, output: Any, seconds: float) -> bool:
+        ev = json.dumps(_event("stage_end", stage=stage, item=item, seconds=seconds))
+        keys = [
+            self._k(job_id),
+            self._k(job_id, ":out"),
+            self._k(job_id, ":ev"),
+            f"{self.P}metrics:stage_sum",
+            f"{self.P}metrics:stage_count",
+        ]
+        args = [_key(stage, item), json.dumps(output), _now(), ev, stage, seconds]
+        first = bool(self._end(keys=keys, args=args))
+        if first:
+            self.r.expire(self._k(job_id, ":out"), self.ttl)
+        return first
+
+    def finish(self, job_id: str, status: str, result: dict | None = None, error: str | None = None) -> bool:
+        assert status in FINAL
+        ev = json.dumps(_event("job", status=status, error=error))
+        keys = [
+            self._k(job_id),
+            f"{self.P}active",
+            self._k(job_id, ":ev"),
+            f"{self.P}metrics:outcomes",
+            self._k(job_id, ":out"),
+        ]
+        args = [
+            status,
+            json.dumps(result) if result is not None else "",
+            error or "",
+            _now(),
+            job_id,
+            ev,
+            self.ttl,
+        ]
+        return bool(self._finish(keys=keys, args=args))
+
+    def events(self, job_id: str, after: int = 0) -> list[dict]:
+        raw = self.r.lrange(self._k(job_id, ":ev"), after, -1)
+        return [{"seq": after + i + 1, **json.loads(e)} for i, e in enumerate(raw)]
+
+    def active_count(self) -> int:
+        return int(self.r.scard(f"{self.P}active"))
+
+    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
+        rec = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors}
+        self.r.set(f"{self.P}batch:{batch_id}", json.dumps(rec), ex=self.ttl)
+
+    def get_batch(self, batch_id: str) -> dict | None:
+        raw = self.r.get(f"{self.P}batch:{batch_id}")
+        if raw is None:
+            return None
+        rec = json.loads(raw)
+        rec["errors"] = {int(k): v for k, v in rec["errors"].items()}
+        return rec
+
+    def heartbeat(self, queue: str, worker: str, info: dict, ttl: float) -> None:
+        self.r.set(f"{self.P}worker:{queue}:{worker}", json.dumps({"worker": worker, **info}), ex=int(ttl))
+
+    def workers(self) -> dict[str, list[dict]]:
+        out: dict[str, list[dict]] = defaultdict(list)
+        keys = list(self.r.scan_iter(f"{self.P}worker:*", count=500))
+        for k, v in zip(keys, self.r.mget(keys) if keys else [], strict=True):
+            if v is not None:
+                out[k.decode().split(":")[2]].append(json.loads(v))
+        return dict(out)
+
+    def hit_rate_limit(self, key: str, limit: int) -> float | None:
+        window = int(_now() // 60)
+        k = f"{self.P}rate:{key}:{window}"
+        p = self.r.pipeline()
+        p.incr(k)
+        p.expire(k, 120)
+        n = p.execute()[0]
+        return 60.0 - _now() % 60 if n > limit else None
+
+    def metrics(self) -> dict:
+        p = self.r.pipeline()
+        for name in ("stage_sum", "stage_count", "outcomes"):
+            p.hgetall(f"{self.P}metrics:{name}")
+        p.scard(f"{self.P}active")
+        s, c, o, active = p.execute()
+
+        def dec(h: dict, t: type) -> dict:
+            return {k.decode(): t(v) for k, v in h.items()}
+
+        return {
+            "stage_sum": dec(s, float),
+            "stage_count": dec(c, int),
+            "outcomes": dec(o, int),
+            "active": int(active),
+        }
+
+    def queue_depths(self, queues: list[str]) -> dict[str, int]:
+        """Messages waiting in each Celery queue (the Redis transport keeps a list per queue)."""
+        p = self.r.pipeline()
+        for q in queues:
+            p.llen(q)
+        return dict(zip(queues, (int(n) for n in p.execute()), strict=True))

@@ -1,0 +1,106 @@
+"""The grounder service's stages: register each reconstructed mesh to the observation and render its K
+views; then back-project each region's part masks, union and DBSCAN (one fan-out item per region)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.common.camera import Intrinsics, invert
+from services.common.observation import load_observation
+from services.grounder.core import render_views
+from services.grounder.export import mesh_files, points_ply
+from services.grounder.pointmap import point_map
+from services.grounder.registration import register
+from services.grounder.views import ViewConfig
+
+
+def register_and_render(ctx, state, item: str | None) -> dict:
+    """``item`` = role. ICP of the mesh rendered from the observing camera to the observed points (a failed
+    registration is reported and not applied), then ``options.n_views`` views around the mesh: rgb, depth,
+    triangle ids and barycentrics (an ``.npz`` artifact), poses T_camera_view and their intrinsics."""
+    rec = state.items("reconstruct")[item]
+    seg = state.out("segment_objects")
+    mask = ctx.artifacts.get_arrays(seg["masks"])["masks"][seg["order"].index(rec["object"])]
+    obs = load_observation(ctx.artifacts, state)
+    pm = point_map(obs.depth, obs.intrinsics)
+    m = ctx.artifacts.get_arrays(rec["mesh"])
+    v, f = m["vertices"], m["faces"]
+    seed = int(state.options.get("seed", 0))
+    warnings = []
+    reg = register(v, f, pm[mask], obs.intrinsics, seed=seed)
+    if reg.ok:
+        v = v @ reg.T[:3, :3].T + reg.T[:3, 3]
+    else:
+        warnings.append(f"registration of {rec['object']} not used: {reg.reason}")
+    up = (
+        None if obs.T_world_camera is None else invert(obs.T_world_camera)[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    )
+    mv = render_views(v, f, up, ViewConfig(n_views=int(state.options.get("n_views", 8))))
+    r = mv.result
+    views = ctx.artifacts.put_arrays(
+        rgb=r.rgb, depth=r.depth, triangle=r.triangle, bary=r.bary, poses=np.stack(mv.poses)
+    )
+    files = mesh_files(v, f)
+    return {
+        "object": rec["object"],
+        "registration": {k: val for k, val in reg.to_dict().items()},
+        "mesh": ctx.artifacts.put_arrays(vertices=v, faces=f),
+        "mesh_ply": ctx.artifacts.put(files["ply"], "application/x-ply"),
+        "mesh_glb": ctx.artifacts.put(files["glb"], "model/gltf-binary"),
+        "views": views,
+        "poses": [p.tolist() for p in mv.poses],
+        "intrinsics": mv.intrinsics.model_dump(),
+        "warnings": warnings,
+    }
+
+
+def fuse(ctx, state, item: str | None) -> dict:
+    """``item`` = region key → region summary + artifacts (``.npz`` and PLY, camera and world frame)."""
+    from services.common.render import RaycastRenderer, RenderMesh, RenderResult
+    from services.grounder.fusion import fuse as fuse_masks
+
+    spec = state.out("segment_parts")["regions"][item]
+    reg = state.items("register")[spec["role"]]
+    mesh = ctx.artifacts.get_arrays(reg["mesh"])
+    views = ctx.artifacts.get_arrays(reg["views"])
+    masks = ctx.artifacts.get_arrays(spec["masks"])["masks"]
+    renderer = RaycastRenderer([RenderMesh(mesh["vertices"], mesh["faces"], 1)])
+    poses = list(views["poses"])
+    result = RenderResult(
+        renderer, Intrinsics(**reg["intrinsics"]), poses, views["depth"], views["triangle"], views["bary"]
+    )
+    region = fuse_masks(renderer, result, masks)
+    obs_rec = state.request.get("observation") or state.out("observe")["observation"]
+    T = obs_rec.get("T_world_camera")
+    if T is not None:
+        region.with_world(np.asarray(T, dtype=np.float64))
+    arrays = {
+        "points": region.points,
+        "normals": region.normals,
+        "triangle_ids": region.triangle_ids,
+    }
+    if region.points_world is not None:
+        arrays |= {"points_world": region.points_world, "normals_world": region.normals_world}
+    out = {
+        "object": spec["object"],
+        "part": spec["part"],
+        "points": len(region.points),
+        "area_m2": region.area,
+        "centroid_camera": region.centroid.tolist(),
+        "obb_camera": region.obb.to_dict(),
+        "mean_normal_camera": region.mean_normal().tolist(),
+        "stats": region.stats,
+        "data": ctx.artifacts.put_arrays(**arrays),
+        "ply_camera": ctx.artifacts.put(points_ply(region.points, region.normals), "application/x-ply"),
+    }
+    if region.points_world is not None:
+        n = region.normals_world.mean(axis=0)
+        out |= {
+            "centroid_world": region.points_world.mean(axis=0).tolist(),
+            "obb_world": region.obb_world.to_dict(),
+            "mean_normal_world": (n / max(np.linalg.norm(n), 1e-12)).tolist(),
+            "ply_world": ctx.artifacts.put(
+                points_ply(region.points_world, region.normals_world), "application/x-ply"
+            ),
+        }
+    return out

@@ -1,0 +1,101 @@
+"""The stage graph as data: order, queue, function (by import path), fan-out and condition of every stage.
+
+Only this module knows the order (DESIGN.md §2). Each stage function is ``fn(ctx, state, item) -> dict``
+(JSON-safe; arrays go to the artifact store and the output carries their ids). A fan-out stage runs once per
+item (``item`` is a string) and its items run in parallel; the others run once with ``item=None``.
+Importing this module imports no service: executors resolve ``fn`` only where it runs.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+ROLES = ("tool", "target")
+REGIONS = ("tool_grasp", "tool_function", "target_function")
+QUEUES = ("reasoner", "segmenter", "reconstructor", "grounder", "planner", "simulator")
+
+
+@dataclass
+class State:
+    """What a stage sees: the normalised request and the outputs of the stages before it."""
+
+    job_id: str
+    request: dict
+    outputs: dict[str, Any]
+
+    def out(self, stage: str) -> Any:
+        """Output of a single stage (KeyError if it has not run)."""
+        return self.outputs[stage]
+
+    def items(self, stage: str) -> dict[str, Any]:
+        """Outputs of a fan-out stage by item."""
+        prefix = stage + "/"
+        return {k[len(prefix) :]: v for k, v in self.outputs.items() if k.startswith(prefix)}
+
+    @property
+    def options(self) -> dict:
+        return self.request.get("options", {})
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    queue: str
+    fn: str  # "module:function"
+    fanout: Callable[[State], list[str]] | None = None
+    when: Callable[[State], bool] | None = None
+
+    def resolve(self) -> Callable[..., dict]:
+        mod, _, attr = self.fn.partition(":")
+        return getattr(importlib.import_module(mod), attr)
+
+    def applies(self, state: State) -> bool:
+        return self.when is None or self.when(state)
+
+
+def _objects(state: State) -> list[str]:
+    return list(state.out("segment_objects")["order"])
+
+
+def _regions(state: State) -> list[str]:
+    return [k for k in REGIONS if k in state.out("segment_parts")["regions"]]
+
+
+def _wants_plan(state: State) -> bool:
+    return bool(state.options.get("plan", True))
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("observe", "simulator", "services.simulator.stages:observe", when=lambda s: "scene" in s.request),
+    Stage("enumerate", "reasoner", "services.reasoner.stages:enumerate_objects"),
+    Stage("segment_objects", "segmenter", "services.segmenter.stages:segment_objects"),
+    Stage("list_parts", "reasoner", "services.reasoner.stages:list_parts", fanout=_objects),
+    Stage("select", "reasoner", "services.reasoner.stages:select"),
+    Stage(
+        "reconstruct", "reconstructor", "services.reconstructor.stages:reconstruct", fanout=lambda s: [*ROLES]
+    ),
+    Stage("register", "grounder", "services.grounder.stages:register_and_render", fanout=lambda s: [*ROLES]),
+    Stage("segment_parts", "segmenter", "services.segmenter.stages:segment_parts"),
+    Stage("fuse", "grounder", "services.grounder.stages:fuse", fanout=_regions),
+    Stage("plan", "planner", "services.planner.stages:plan", when=_wants_plan),
+)
+BY_NAME = {s.name: s for s in STAGES}
+FINISH_FN = "services.pipeline.result:assemble"
+
+
+def next_stage(after: str | None, state: State) -> Stage | None:
+    """The first stage after ``after`` (None: the first) whose condition holds; None when done."""
+    names = [s.name for s in STAGES]
+    start = 0 if after is None else names.index(after) + 1
+    for s in STAGES[start:]:
+        if s.applies(state):
+            return s
+    return None
+
+
+def resolve(path: str) -> Callable[..., Any]:
+    mod, _, attr = path.partition(":")
+    return getattr(importlib.import_module(mod), attr)

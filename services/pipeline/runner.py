@@ -1,0 +1,147 @@
+"""One idempotent ``run_stage`` shared by both executors, and the in-process (embedded) executor.
+
+``run_stage`` skips a job that has ended (cancelled or failed), returns a stored output when the (stage,
+item) already ran (a redelivered task), and otherwise calls the stage function and stores its output once.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from services.common.artifacts import ArtifactStore
+from services.common.jobs import FINAL, JobStore
+from services.common.settings import Settings
+from services.pipeline.graph import BY_NAME, FINISH_FN, State, next_stage, resolve
+
+log = logging.getLogger(__name__)
+
+
+class StageContext:
+    """What stage functions get besides the state: settings, the artifact store, and a per-process cache of
+    loaded backends (models load once per worker)."""
+
+    def __init__(self, settings: Settings, artifacts: ArtifactStore) -> None:
+        self.settings, self.artifacts = settings, artifacts
+        self._cache: dict[str, Any] = {}
+        self._lock = threading.Lock()
+
+    def cached(self, key: str, factory: Any) -> Any:
+        """``factory()`` once per process for ``key`` (thread-safe)."""
+        with self._lock:
+            if key not in self._cache:
+                self._cache[key] = factory()
+            return self._cache[key]
+
+
+@lru_cache(maxsize=8)
+def _context(root: str, settings_json: str) -> StageContext:
+    return StageContext(Settings.model_validate_json(settings_json), ArtifactStore(Path(root)))
+
+
+def context_for(settings: Settings) -> StageContext:
+    """One StageContext per process and settings."""
+    return _context(str(settings.artifacts_dir), settings.model_dump_json())
+
+
+class StageFailedError(Exception):
+    """A stage raised; the job has been failed with ``reason``."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+def describe(stage: str, exc: BaseException) -> str:
+    return f"{stage}: {type(exc).__name__}: {exc}"
+
+
+def load_state(store: JobStore, job_id: str) -> State:
+    return State(job_id, store.request(job_id), store.outputs(job_id))
+
+
+def run_stage(
+    ctx: StageContext,
+    store: JobStore,
+    job_id: str,
+    stage_name: str,
+    item: str | None = None,
+    transient: tuple[type[BaseException], ...] = (),
+) -> Any:
+    """Run one (stage, item) of a job; returns its output, or None when the job has already ended.
+
+    Errors in ``transient`` propagate (the executor retries); any other error fails the job and raises
+    :class:`StageFailedError`.
+    """
+    job = store.get(job_id)
+    if job is None or job["status"] in FINAL:
+        return None
+    state = load_state(store, job_id)
+    key = stage_name if item is None else f"{stage_name}/{item}"
+    if key in state.outputs:
+        return state.outputs[key]
+    if not store.stage_start(job_id, stage_name, item):
+        return None
+    stage = BY_NAME[stage_name]
+    t0 = time.perf_counter()
+    try:
+        out = stage.resolve()(ctx, state, item)
+    except transient:
+        raise
+    except Exception as exc:
+        reason = describe(key, exc)
+        log.warning("job %s failed in %s", job_id, key, exc_info=True)
+        store.finish(job_id, "failed", error=reason)
+        raise StageFailedError(reason) from exc
+    store.stage_end(job_id, stage_name, item, out, time.perf_counter() - t0)
+    return out
+
+
+def finish_job(ctx: StageContext, store: JobStore, job_id: str) -> None:
+    """Assemble the result from the state and write the final status (once)."""
+    state = load_state(store, job_id)
+    try:
+        result = resolve(FINISH_FN)(ctx, state, store.events(job_id))
+    except Exception as exc:
+        store.finish(job_id, "failed", error=describe("finish", exc))
+        return
+    store.finish(job_id, "succeeded", result=result)
+
+
+def run_inline(
+    ctx: StageContext, store: JobStore, job_id: str, pool: ThreadPoolExecutor | None = None
+) -> None:
+    """Embedded executor: every stage in this process, fan-out items on a thread pool."""
+    after: str | None = None
+    own = pool is None
+    pool = pool or ThreadPoolExecutor(4, thread_name_prefix="grow2-stage")
+    try:
+        while True:
+            job = store.get(job_id)
+            if job is None or job["status"] in FINAL:
+                return
+            state = load_state(store, job_id)
+            stage = next_stage(after, state)
+            if stage is None:
+                finish_job(ctx, store, job_id)
+                return
+            try:
+                if stage.fanout is None:
+                    run_stage(ctx, store, job_id, stage.name)
+                else:
+                    items = stage.fanout(state)
+                    list(pool.map(lambda it, s=stage: run_stage(ctx, store, job_id, s.name, it), items))
+            except StageFailedError:
+                return
+            except Exception as exc:  # a bug in a fan-out rule or the store: the job must still end
+                store.finish(job_id, "failed", error=describe(stage.name, exc))
+                return
+            after = stage.name
+    finally:
+        if own:
+            pool.shutdown(wait=True)

@@ -1,0 +1,123 @@
+"""The simulator service's pipeline stage: ``observe`` renders (or reads) a scene-kit scene.
+
+Its output is the observation (RGB, depth, intrinsics, camera pose as artifacts) and the scene's ground truth
+for the oracle backends (label images, object meshes in the camera frame with part labels), so no other
+service needs the scene kit.
+"""
+
+from __future__ import annotations
+
+import io
+import tarfile
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from services.common.camera import invert, transform_points
+from services.common.errors import InvalidInputError
+from services.simulator.scene import Scene, sample_scene
+
+
+@lru_cache(maxsize=16)
+def cached_scene(task: str, seed: int, occlusion: float) -> Scene:
+    """Scene sampling is deterministic, so a worker keeps the last few."""
+    return sample_scene(task, seed, occlusion=occlusion)
+
+
+def _png(rgb: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _from_folder(ctx, ref: dict) -> dict:
+    """A scene folder packed as a tar artifact (archive batches): images, record and meshes."""
+    from services.simulator.io import load_images, load_record, read_part_mesh
+
+    data, _ = ctx.artifacts.get(ref["archive"])
+    with tempfile.TemporaryDirectory() as tmp:
+        with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+            tar.extractall(tmp, filter="data")
+        folder = Path(tmp)
+        rec, K = load_record(folder)
+        img = load_images(folder)
+        T_wc = np.asarray(rec["camera"]["T_world_camera"], dtype=np.float64)
+        objects = []
+        for o in rec["objects"]:
+            mesh = read_part_mesh(folder / o["mesh"])
+            objects.append((o, mesh, np.asarray(o["T_world_object"], dtype=np.float64)))
+        instruction = (folder / "instruction.txt").read_text().strip()
+    return {
+        "rgb": img["rgb"],
+        "depth": img["depth"],
+        "instance": img["instance"].astype(np.int32),
+        "part": img["parts"].astype(np.int32),
+        "K": K,
+        "T_wc": T_wc,
+        "objects": [
+            (o["instance_id"], o["category"], mesh, T_wo, [p["part_id"] for p in o["parts"]])
+            for o, mesh, T_wo in objects
+        ],
+        "instruction": instruction,
+        "answer_key": {
+            "task": rec["task"],
+            "acceptable_tools": [a["category"] for a in rec["acceptable_tools"]],
+        },
+    }
+
+
+def _from_sample(ref: dict) -> dict:
+    scene = cached_scene(ref["task"], int(ref.get("seed", 0)), float(ref.get("occlusion", 0.0)))
+    obs = scene.render()
+    return {
+        "rgb": obs.rgb[0],
+        "depth": obs.depth[0],
+        "instance": obs.instance[0].astype(np.int32),
+        "part": obs.part[0].astype(np.int32),
+        "K": scene.intrinsics,
+        "T_wc": scene.T_world_camera,
+        "objects": [(o.instance_id, o.category, o.mesh, o.T_world_object, o.part_ids) for o in scene.objects],
+        "instruction": scene.instruction,
+        "answer_key": {
+            "task": scene.task,
+            "acceptable_tools": [a["category"] for a in scene.acceptable_tools()],
+        },
+    }
+
+
+def observe(ctx, state, item: str | None) -> dict:
+    """Scene ref → observation + ground truth (artifact ids). Frames: meshes in the camera frame."""
+    ref = state.request["scene"]
+    s = _from_folder(ctx, ref) if "archive" in ref else _from_sample(ref)
+    if not s["objects"]:
+        raise InvalidInputError("scene", "the scene has no objects")
+    T_cw = invert(s["T_wc"])
+    arrays = ctx.artifacts.put_arrays(rgb=s["rgb"], depth=s["depth"].astype(np.float32))
+    labels = ctx.artifacts.put_arrays(instance=s["instance"], part=s["part"])
+    meshes, objects = {}, []
+    for k, (iid, name, mesh, T_wo, part_ids) in enumerate(s["objects"]):
+        meshes[f"v{k}"] = transform_points(T_cw @ T_wo, mesh.vertices)
+        meshes[f"f{k}"] = mesh.faces
+        meshes[f"p{k}"] = mesh.face_part
+        objects.append(
+            {
+                "instance_id": int(iid),
+                "name": name,
+                "parts": list(mesh.part_names),
+                "part_ids": list(part_ids),
+            }
+        )
+    return {
+        "observation": {
+            "arrays": arrays,
+            "rgb_png": ctx.artifacts.put(_png(s["rgb"]), "image/png"),
+            "intrinsics": s["K"].model_dump(),
+            "T_world_camera": s["T_wc"].tolist(),
+        },
+        "instruction": s["instruction"],
+        "answer_key": s["answer_key"],
+        "truth": {"labels": labels, "meshes": ctx.artifacts.put_arrays(**meshes), "objects": objects},
+    }

@@ -1,43 +1,88 @@
-"""Wire schemas shared by the gateway, the CLI and clients (pydantic; no torch)."""
+"""Wire schemas shared by the gateway, the CLI and the client (pydantic; no torch, no numpy).
+
+Frames and units (DESIGN.md §4): metres; ``*_camera`` in the observing camera's OpenCV frame, ``*_world`` in
+the frame of ``T_world_camera`` (row-major 4×4); areas m²; times s. Masks are row-major run lengths starting
+with a run of background: ``{"size": [H, W], "counts": [...]}``.
+"""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from services.common.camera import Intrinsics
+
+TaskType = Literal["pound", "cut", "lift", "sweep", "pour", "other"]
+# The scene kit's task types (services/simulator/task_table.py; a test keeps the two equal). Kept here so the
+# gateway can check a scene request without importing the scene kit.
+SCENE_TASKS = ("pound", "cut", "lift", "sweep", "pour", "scoop", "stir", "poke", "press", "spread", "pry")
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 
 class SceneRef(BaseModel):
-    """A scene-kit scene, sampled deterministically on the server."""
+    """A scene-kit scene, sampled deterministically on the server (the embedded default's input)."""
 
     model_config = ConfigDict(extra="forbid")
 
-    task: str = Field(
-        ..., min_length=1, max_length=32, description="task type, e.g. pound, cut, lift, sweep, pour"
-    )
+    task: str = Field(..., min_length=1, max_length=32, description="pound, cut, lift, sweep, pour, scoop, …")
     seed: int = Field(0, ge=0, le=2**31 - 1)
     occlusion: float = Field(0.0, ge=0.0, le=0.9)
+
+
+class ObservationIn(BaseModel):
+    """One RGB-D observation with base64 images: ``rgb`` PNG/JPEG; ``depth`` a 16-bit PNG in millimetres or
+    a ``.npy`` float array in metres (0 or NaN = missing); ``T_world_camera`` optional (needed for world-frame
+    regions and for planning)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    rgb: str = Field(..., min_length=1, description="base64 PNG or JPEG")
+    depth: str = Field(..., min_length=1, description="base64 16-bit PNG (mm) or .npy (m)")
+    intrinsics: Intrinsics
+    T_world_camera: list[list[float]] | None = None
 
 
 class GroundOptions(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    reconstructor: Literal["classical", "oracle"] = "classical"
-    n_views: int = Field(8, ge=1, le=32)
-    plan: bool = True
+    reconstructor: Literal["classical", "oracle", "sam3d"] | None = Field(
+        None, description="default: the server's RECONSTRUCTOR_BACKEND; oracle needs a scene-kit scene"
+    )
+    n_views: int = Field(8, ge=1, le=32, description="views rendered around each mesh")
+    plan: bool = Field(True, description="key poses, grasps and a Panda trajectory (five task types)")
+    plan_timeout: float = Field(20.0, ge=1.0, le=120.0, description="planner resampling budget, s")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    points_per_region: int = Field(256, ge=0, le=20000, description="region points inlined in the result")
+    masks: bool = Field(True, description="include per-object RLE masks")
 
 
 class GroundRequest(BaseModel):
-    """Ground an instruction. In embedded mode (no broker, no models configured) only scene-kit scenes can be
-    grounded: the embedded default segments objects from the scene's labels."""
+    """Exactly one of ``scene`` (scene kit) or ``observation`` (your RGB-D image). ``instruction`` is required
+    with an observation (a scene has its own unless you give one)."""
 
     model_config = ConfigDict(extra="forbid")
 
     scene: SceneRef | None = None
-    images: dict | None = Field(
-        None, description="rgb / depth / intrinsics for real observations (needs models)"
-    )
+    observation: ObservationIn | None = None
+    instruction: str | None = Field(None, max_length=500)
+    task_type: TaskType | None = Field(None, description="overrides the reasoner's task type")
     options: GroundOptions = GroundOptions()
+
+    @field_validator("instruction")
+    @classmethod
+    def _not_blank(cls, v: str | None) -> str | None:
+        if v is not None and not v.strip():
+            raise ValueError("instruction is empty")
+        return v
+
+    @model_validator(mode="after")
+    def _one_source(self) -> GroundRequest:
+        if (self.scene is None) == (self.observation is None):
+            raise ValueError("give exactly one of scene or observation")
+        if self.observation is not None and self.instruction is None:
+            raise ValueError("instruction: required with an observation")
+        return self
 
 
 class SelectionOut(BaseModel):
@@ -47,21 +92,115 @@ class SelectionOut(BaseModel):
     grasp_part: str
     function_part: str
     task_type: str
-    reasoning: str
+    reasoning: str = ""
 
 
-class GroundResponse(BaseModel):
-    """The grounding result: selection, regions (world frame), registration, optional plan, timings (s),
-    backends used and warnings."""
+class ObjectOut(BaseModel):
+    parts: list[str]
+    score: float
+    pixels: int
+    box: list[int] = Field(..., description="x0, y0, x1, y1 pixels (exclusive)")
+    rle: dict | None = None
 
+
+class OBBOut(BaseModel):
+    center: list[float]
+    rotation: list[list[float]]
+    extents: list[float]
+
+
+class RegionOut(BaseModel):
+    object: str
+    part: str
+    points: int = Field(..., description="surface points in the region (all of them are in the artifacts)")
+    area_m2: float
+    centroid_camera: list[float]
+    obb_camera: OBBOut
+    mean_normal_camera: list[float]
+    centroid_world: list[float] | None = None
+    obb_world: OBBOut | None = None
+    mean_normal_world: list[float] | None = None
+    sample_camera: list[list[float]] = []
+    sample_world: list[list[float]] | None = None
+    stats: dict[str, Any] = {}
+    artifacts: dict[str, str] = Field(..., description="data (.npz), ply_camera, ply_world → artifact ids")
+
+
+class RegistrationOut(BaseModel):
+    object: str
+    ok: bool
+    fitness: float
+    inlier_rmse: float
+    reason: str | None = None
+    T: list[list[float]]
+    n_source: int = 0
+    n_target: int = 0
+    used_global_init: bool = False
+
+
+class MeshOut(BaseModel):
+    object: str
+    backend: str
+    faces: int
+    ply: str
+    glb: str
+
+
+class GroundResult(BaseModel):
     instruction: str
     selection: SelectionOut
-    regions: dict
-    registration: dict
-    plan: dict | None = None
+    objects: dict[str, ObjectOut]
+    regions: dict[str, RegionOut]
+    registration: dict[str, RegistrationOut]
+    meshes: dict[str, MeshOut]
+    plan: dict[str, Any] | None = None
     timings: dict[str, float]
     backends: dict[str, str]
+    box_fallback: dict[str, int] = {}
     warnings: list[str]
+    observation: dict[str, Any]
+    answer_key: dict[str, Any] | None = None
+
+
+class JobOut(BaseModel):
+    id: str
+    status: JobStatus
+    stage: str | None = None
+    created: float
+    updated: float
+    finished: float | None = None
+    error: str | None = None
+    result: GroundResult | None = None
+
+
+class EventOut(BaseModel):
+    seq: int
+    type: Literal["job", "stage_start", "stage_end"]
+    time: float
+    stage: str | None = None
+    item: str | None = None
+    seconds: float | None = None
+    status: str | None = None
+    error: str | None = None
+
+
+class BatchRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    requests: list[GroundRequest] = Field(..., min_length=1, max_length=200)
+
+
+class BatchItem(BaseModel):
+    index: int
+    job_id: str | None
+    status: str
+    error: str | None = None
+
+
+class BatchOut(BaseModel):
+    id: str
+    counts: dict[str, int]
+    items: list[BatchItem]
 
 
 class Health(BaseModel):
@@ -71,5 +210,11 @@ class Health(BaseModel):
 class Readiness(BaseModel):
     ready: bool
     mode: Literal["embedded", "celery"]
-    broker: str | None = None
+    broker: bool | None = None
+    workers: dict[str, int] = {}
+    models: dict[str, str] = {}
     detail: str = ""
+
+
+class ErrorOut(BaseModel):
+    detail: Any

@@ -10,7 +10,7 @@ import io
 import numpy as np
 
 from services.common.errors import InvalidInputError
-from services.common.observation import load_observation, truth
+from services.common.observation import load_observation, observation_record, truth
 from services.reasoner.config import ReasonerSettings
 
 
@@ -24,8 +24,12 @@ def _vlm(ctx):
 
 
 def warm(ctx) -> None:
-    """Load the model at worker start."""
-    _vlm(ctx)
+    """Load the model at worker start (the knowledge reasoner: its sentence-embedding model)."""
+    _, vlm = _vlm(ctx)
+    if vlm is None:
+        from services.reasoner.knowledge import _embedder
+
+        _embedder()
 
 
 def enumerate_objects(ctx, state, item: str | None) -> dict:
@@ -40,15 +44,9 @@ def enumerate_objects(ctx, state, item: str | None) -> dict:
         return {"names": [o["name"] for o in t["objects"]], "backend": "oracle (scene labels)"}
     from services.reasoner.core import enumerate_objects as ask
 
-    data, _ = ctx.artifacts.get(load_observation_record_png(state))
+    data, _ = ctx.artifacts.get(observation_record(state)["rgb_png"])
     names = list(dict.fromkeys(ask(vlm, data, cfg.max_reasks)))
     return {"names": names, "backend": cfg.label}
-
-
-def load_observation_record_png(state) -> str:
-    from services.common.observation import observation_record
-
-    return observation_record(state)["rgb_png"]
 
 
 def _crop_png(rgb: np.ndarray, mask: np.ndarray, pad: int = 8) -> bytes:
@@ -105,7 +103,7 @@ def select(ctx, state, item: str | None) -> dict:
     else:
         from services.reasoner.core import select_tool
 
-        data, _ = ctx.artifacts.get(load_observation_record_png(state))
+        data, _ = ctx.artifacts.get(observation_record(state)["rgb_png"])
         sel = select_tool(vlm, data, instruction, {n: parts[n] for n in order}, cfg.max_reasks)
     out = {"selection": sel.model_dump(), "instruction": instruction, "backend": cfg.label, "warnings": []}
     hint = state.request.get("task_type")

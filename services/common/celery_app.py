@@ -1,0 +1,40 @@
+"""The one Celery app factory. Rules (DESIGN.md §4): JSON only, late acks, reject on worker loss, prefetch
+1, one queue per service, soft < hard time limit < the broker's visibility timeout (checked by Settings)."""
+
+from __future__ import annotations
+
+from celery import Celery
+
+from services.common.settings import Settings
+from services.pipeline.graph import QUEUES, STAGES
+
+
+def make_celery(settings: Settings) -> Celery:
+    if not settings.broker_url:
+        raise ValueError("GROW2_BROKER_URL is not set (embedded mode has no Celery app)")
+    app = Celery("grow2", broker=settings.broker_url, backend=settings.broker_url)
+    routes = {f"grow2.stage.{s.name}": {"queue": s.queue} for s in STAGES}
+    app.conf.update(
+        task_serializer="json",
+        result_serializer="json",
+        accept_content=["json"],
+        result_accept_content=["json"],
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_soft_time_limit=settings.soft_time_limit,
+        task_time_limit=settings.hard_time_limit,
+        broker_transport_options={"visibility_timeout": settings.visibility_timeout},
+        result_backend_transport_options={"visibility_timeout": settings.visibility_timeout},
+        result_expires=3600,
+        task_routes=routes,
+        task_default_queue="grounder",
+        task_create_missing_queues=True,
+        broker_connection_retry_on_startup=True,
+        worker_send_task_events=False,
+        task_track_started=False,
+        worker_cancel_long_running_tasks_on_connection_loss=True,
+    )
+    app.conf.task_queues = None
+    app.conf.grow2_queues = QUEUES
+    return app

@@ -1,0 +1,97 @@
+"""Decoding and checking uploaded images (numpy + Pillow only). Every error names the field."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import io
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from services.common.camera import Intrinsics, validate_pose
+from services.common.errors import InvalidInputError
+
+Image.MAX_IMAGE_PIXELS = None  # the pixel limit is ours (max_pixels), checked before decoding
+
+
+def b64(field: str, text: str) -> bytes:
+    try:
+        return base64.b64decode(text, validate=True)
+    except (binascii.Error, ValueError):
+        raise InvalidInputError(field, "is not valid base64") from None
+
+
+def _open(field: str, data: bytes, max_pixels: int) -> Image.Image:
+    try:
+        im = Image.open(io.BytesIO(data))
+    except (UnidentifiedImageError, OSError, ValueError):
+        raise InvalidInputError(field, "is not a PNG or JPEG image") from None
+    if im.format not in ("PNG", "JPEG"):
+        raise InvalidInputError(field, f"must be PNG or JPEG, got {im.format}")
+    if im.width * im.height > max_pixels:
+        raise InvalidInputError(field, f"{im.width}×{im.height} exceeds the limit of {max_pixels} pixels")
+    return im
+
+
+def decode_rgb(data: bytes, max_pixels: int) -> np.ndarray:
+    """PNG/JPEG bytes → (H, W, 3) uint8."""
+    im = _open("rgb", data, max_pixels)
+    try:
+        return np.asarray(im.convert("RGB"))
+    except OSError:
+        raise InvalidInputError("rgb", "image data is truncated or corrupt") from None
+
+
+def decode_depth(data: bytes, max_pixels: int) -> np.ndarray:
+    """16-bit PNG (mm) or ``.npy`` (m) → (H, W) float32 metres, 0 where missing."""
+    if data[:6] == b"\x93NUMPY":
+        try:
+            d = np.load(io.BytesIO(data), allow_pickle=False)
+        except (ValueError, OSError, EOFError):
+            raise InvalidInputError("depth", "is not a readable .npy array") from None
+        if d.ndim != 2:
+            raise InvalidInputError("depth", f"must be a 2-D array, got shape {d.shape}")
+        if d.size > max_pixels:
+            raise InvalidInputError("depth", f"{d.size} pixels exceed the limit of {max_pixels}")
+        if not (np.issubdtype(d.dtype, np.floating) or d.dtype == np.uint16):
+            raise InvalidInputError("depth", f".npy depth must be float metres or uint16 mm, got {d.dtype}")
+        m = d.astype(np.float64) / 1000.0 if d.dtype == np.uint16 else d.astype(np.float64)
+    else:
+        im = _open("depth", data, max_pixels)
+        if im.mode not in ("I;16", "I;16B", "I"):
+            raise InvalidInputError("depth", f"PNG depth must be 16-bit (millimetres), got mode {im.mode}")
+        try:
+            m = np.asarray(im, dtype=np.float64) / 1000.0
+        except OSError:
+            raise InvalidInputError("depth", "image data is truncated or corrupt") from None
+    if (m[np.isfinite(m)] < 0).any():
+        raise InvalidInputError("depth", "has negative values")
+    if np.isinf(m).any():
+        raise InvalidInputError("depth", "has infinite values")
+    m = np.where(np.isfinite(m), m, 0.0)
+    if not (m > 0).any():
+        raise InvalidInputError("depth", "has no valid pixel (all 0 or NaN)")
+    return m.astype(np.float32)
+
+
+def check_observation(
+    rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, pose: list | None
+) -> np.ndarray | None:
+    """Shapes agree with each other and with the intrinsics; the pose is rigid. Returns the pose (4, 4)."""
+    if depth.shape != rgb.shape[:2]:
+        raise InvalidInputError(
+            "depth", f"is {depth.shape[1]}×{depth.shape[0]}, rgb is {rgb.shape[1]}×{rgb.shape[0]}"
+        )
+    if (intrinsics.width, intrinsics.height) != (rgb.shape[1], rgb.shape[0]):
+        raise InvalidInputError(
+            "intrinsics",
+            f"say {intrinsics.width}×{intrinsics.height}, the images are {rgb.shape[1]}×{rgb.shape[0]}",
+        )
+    return None if pose is None else validate_pose(pose, "T_world_camera")
+
+
+def png_bytes(rgb: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="PNG")
+    return buf.getvalue()

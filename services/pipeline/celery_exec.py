@@ -1,0 +1,189 @@
+"""The Celery executor: the gateway sends a job's first stage; each stage task, when it has stored its output,
+sends the next (continuation style, so no task ever waits on another). A fan-out is a chord whose items are
+the stage's tasks and whose body is a join task that sends the stage after it. Tasks are sent by name, so the
+gateway imports no service; workers resolve stage functions only when they run them.
+
+Idempotency: outputs are stored per (job, stage, item) before the task is acknowledged, so a redelivered
+task (worker killed, Redis restarted) returns the stored output and only re-sends the continuation.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import socket
+import threading
+import time
+
+from celery import Celery, chord
+
+from services.common.jobs import FINAL, JobStore, RedisJobStore
+from services.common.settings import Settings
+from services.pipeline.graph import BY_NAME, STAGES, State, next_stage
+from services.pipeline.runner import (
+    StageContext,
+    StageFailedError,
+    describe,
+    finish_job,
+    load_state,
+    run_stage,
+)
+
+log = logging.getLogger(__name__)
+MAX_RETRIES = 3
+
+
+def transient_errors() -> tuple[type[BaseException], ...]:
+    """Errors worth a retry: the broker or the store is briefly unreachable."""
+    import kombu.exceptions
+    import redis.exceptions
+
+    return (
+        redis.exceptions.ConnectionError,
+        redis.exceptions.TimeoutError,
+        redis.exceptions.BusyLoadingError,
+        kombu.exceptions.OperationalError,
+        ConnectionError,
+    )
+
+
+def dispatch(
+    app: Celery, store: JobStore, job_id: str, after: str | None, state: State | None = None
+) -> bool:
+    """Send the stage after ``after`` (None: the first). Returns False when none is left (caller finishes)."""
+    state = state or load_state(store, job_id)
+    stage = next_stage(after, state)
+    while stage is not None and stage.fanout is not None:
+        items = stage.fanout(state)
+        if items:
+            header = [
+                app.signature(f"grow2.stage.{stage.name}", args=[job_id, it], queue=stage.queue)
+                for it in items
+            ]
+            body = app.signature("grow2.join", args=[job_id, stage.name], queue=stage.queue, immutable=True)
+            chord(header)(body)
+            return True
+        stage = next_stage(stage.name, state)  # nothing to fan out over: skip the stage
+    if stage is None:
+        return False
+    app.send_task(f"grow2.stage.{stage.name}", args=[job_id, None], queue=stage.queue)
+    return True
+
+
+def register_tasks(app: Celery, ctx: StageContext, store: JobStore) -> None:
+    """Define ``grow2.stage.<name>`` for every stage and ``grow2.join`` on ``app`` (worker side)."""
+    transient = transient_errors()
+
+    def advance(job_id: str, after: str) -> None:
+        if not dispatch(app, store, job_id, after):
+            finish_job(ctx, store, job_id)
+
+    def on_transient(task, job_id: str, where: str, exc: BaseException):
+        if task.request.retries >= MAX_RETRIES:
+            with contextlib.suppress(Exception):  # the store may still be down: the stall check ends the job
+                store.finish(job_id, "failed", error=describe(where, exc) + f" (after {MAX_RETRIES} retries)")
+            return None
+        raise task.retry(exc=exc, countdown=min(2.0**task.request.retries, 10.0), max_retries=MAX_RETRIES)
+
+    def make(stage_name: str):
+        def run(self, job_id: str, item: str | None = None) -> None:
+            try:
+                out = run_stage(ctx, store, job_id, stage_name, item, transient=transient)
+                if out is not None and item is None:
+                    advance(job_id, stage_name)
+            except StageFailedError:
+                return None
+            except transient as exc:
+                return on_transient(self, job_id, stage_name, exc)
+            return None
+
+        run.__name__ = f"stage_{stage_name}"
+        return app.task(name=f"grow2.stage.{stage_name}", bind=True)(run)
+
+    for s in STAGES:
+        make(s.name)
+
+    @app.task(name="grow2.join", bind=True)
+    def join(self, job_id: str, stage_name: str) -> None:
+        try:
+            job = store.get(job_id)
+            if job is None or job["status"] in FINAL:
+                return None
+            state = load_state(store, job_id)
+            items = BY_NAME[stage_name].fanout(state)
+            missing = [it for it in items if f"{stage_name}/{it}" not in state.outputs]
+            if missing:
+                store.finish(job_id, "failed", error=f"{stage_name}: items {missing} ended without output")
+                return None
+            if not dispatch(app, store, job_id, stage_name, state):
+                finish_job(ctx, store, job_id)
+        except transient as exc:
+            return on_transient(self, job_id, f"{stage_name} (join)", exc)
+        return None
+
+
+def submit(app: Celery, store: JobStore, job_id: str) -> None:
+    """Gateway side: send the first stage of a job that the store already holds."""
+    if not dispatch(app, store, job_id, None):
+        store.finish(job_id, "failed", error="the stage graph has no stage for this request")
+
+
+class Heartbeat(threading.Thread):
+    """Writes ``grow2:worker:<queue>:<name>`` every ``period`` s with a TTL of 3 periods (``/readyz``)."""
+
+    def __init__(self, store: RedisJobStore, queues: list[str], info: dict, period: float = 5.0) -> None:
+        super().__init__(daemon=True, name="grow2-heartbeat")
+        self.store, self.queues, self.info, self.period = store, queues, info, period
+        self.name_ = f"{socket.gethostname()}-{os.getpid()}"
+        self._stop = threading.Event()
+
+    def beat(self) -> None:
+        for q in self.queues:
+            self.store.heartbeat(q, self.name_, {**self.info, "time": time.time()}, ttl=3 * self.period)
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.beat()
+            except Exception:  # the broker is down: keep trying, /readyz shows no worker meanwhile
+                log.warning("heartbeat failed", exc_info=True)
+            self._stop.wait(self.period)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+def worker_app(settings: Settings, queues: list[str]) -> tuple[Celery, StageContext, RedisJobStore, dict]:
+    """A Celery app with every task registered and the backends of ``queues`` loaded (models load once)."""
+    from services.common.celery_app import make_celery
+    from services.pipeline.runner import context_for
+
+    app = make_celery(settings)
+    store = RedisJobStore(settings.broker_url, settings.job_ttl)
+    ctx = context_for(settings)
+    register_tasks(app, ctx, store)
+    models = warm(ctx, queues)
+    return app, ctx, store, models
+
+
+WARMERS = {
+    "reasoner": ("services.reasoner.stages", "services.reasoner.config:ReasonerSettings"),
+    "segmenter": ("services.segmenter.stages", "services.segmenter.config:SegmenterSettings"),
+    "reconstructor": ("services.reconstructor.stages", "services.reconstructor.config:ReconstructorSettings"),
+}
+
+
+def warm(ctx: StageContext, queues: list[str]) -> dict[str, str]:
+    """Load each queue's backend now (not on the first job); returns queue → backend label."""
+    import importlib
+
+    models = {}
+    for q in queues:
+        if q in WARMERS:
+            mod, cfg_path = WARMERS[q]
+            importlib.import_module(mod).warm(ctx)
+            m, _, attr = cfg_path.partition(":")
+            cfg = getattr(importlib.import_module(m), attr)()
+            models[q] = getattr(cfg, "label", None) or cfg.backend
+    return models

@@ -86,11 +86,104 @@ def scene_show(
 def serve(
     host: Annotated[str, typer.Option(help="Bind address.")] = "127.0.0.1",
     port: Annotated[int, typer.Option(help="Port.")] = 8000,
+    workers: Annotated[int, typer.Option(help="Gateway processes (Celery mode only).")] = 1,
 ) -> None:
-    """Run the HTTP gateway (uvicorn); embedded mode until a broker is configured."""
+    """Run the HTTP gateway (uvicorn). Celery mode when GROW2_BROKER_URL is set, else embedded."""
     import uvicorn
 
-    uvicorn.run("services.gateway.app:app", host=host, port=port)
+    uvicorn.run("services.gateway.app:create_app", factory=True, host=host, port=port, workers=workers)
+
+
+@app.command("worker")
+def worker(
+    queues: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated queues: reasoner, segmenter, reconstructor, grounder, planner, simulator."
+        ),
+    ],
+    pool: Annotated[str, typer.Option(help="Celery pool: solo (default), prefork or threads.")] = "solo",
+    concurrency: Annotated[int, typer.Option(help="Processes or threads (prefork/threads pools).")] = 1,
+    name: Annotated[str | None, typer.Option(help="Worker node name (default grow2-<queues>@host).")] = None,
+    loglevel: Annotated[str, typer.Option(help="Celery log level.")] = "INFO",
+) -> None:
+    """Run a Celery worker for some queues: loads their models first, then heartbeats per queue."""
+    from celery import signals
+
+    from services.common.settings import get_settings
+    from services.pipeline.celery_exec import Heartbeat, worker_app
+    from services.pipeline.graph import QUEUES
+
+    qs = [q.strip() for q in queues.split(",") if q.strip()]
+    bad = [q for q in qs if q not in QUEUES]
+    if not qs or bad:
+        _fail(f"unknown queue(s) {bad or queues!r}; choose from {', '.join(QUEUES)}")
+    if pool not in ("solo", "prefork", "threads"):
+        _fail(f"unknown pool {pool!r} (solo, prefork or threads)")
+    settings = get_settings()
+    if not settings.broker_url:
+        _fail("GROW2_BROKER_URL is not set: a worker needs a broker (embedded mode runs no workers)")
+    try:
+        celery, _ctx, store, models = worker_app(settings, qs)
+    except Grow2Error as exc:
+        _fail(str(exc))
+    beat = Heartbeat(store, qs, {"models": models, "pool": pool})
+
+    @signals.worker_ready.connect(weak=False)
+    def _ready(**_: object) -> None:
+        beat.beat()
+        beat.start()
+
+    @signals.worker_shutdown.connect(weak=False)
+    def _down(**_: object) -> None:
+        beat.stop()
+
+    node = name or f"grow2-{'-'.join(qs)}@%h"
+    celery.worker_main(
+        [
+            "worker",
+            "-Q",
+            ",".join(qs),
+            "-P",
+            pool,
+            "-c",
+            str(concurrency),
+            "-n",
+            node,
+            f"--loglevel={loglevel}",
+            "--without-gossip",
+            "--without-mingle",
+            "--without-heartbeat",
+        ]
+    )
+
+
+@app.command("healthcheck")
+def healthcheck(
+    queue: Annotated[str | None, typer.Option(help="Exit 0 only if this queue has a live worker.")] = None,
+    url: Annotated[
+        str | None, typer.Option(help="Or: exit 0 only if this gateway's /healthz answers.")
+    ] = None,
+) -> None:
+    """Container healthcheck for workers (heartbeat in Redis) or the gateway (HTTP)."""
+    if url:
+        import httpx
+
+        try:
+            ok = httpx.get(url.rstrip("/") + "/healthz", timeout=5).status_code == 200
+        except httpx.HTTPError:
+            ok = False
+        raise typer.Exit(0 if ok else 1)
+    from services.common.jobs import RedisJobStore
+    from services.common.settings import get_settings
+
+    s = get_settings()
+    if not s.broker_url or not queue:
+        _fail("give --url, or --queue with GROW2_BROKER_URL set")
+    store = RedisJobStore(s.broker_url)
+    n = len(store.workers().get(queue, [])) if store.ping() else 0
+    typer.echo(f"{queue}: {n} live worker(s)")
+    raise typer.Exit(0 if n else 1)
 
 
 @app.command("openapi")
@@ -98,13 +191,110 @@ def openapi_cmd(
     out: Annotated[Path | None, typer.Option(help="Write here instead of stdout.")] = None,
 ) -> None:
     """Print (or write) the gateway's OpenAPI document as JSON."""
-    from services.gateway.app import create_app
+    from services.gateway.app import openapi_document
 
-    text = json.dumps(create_app().openapi(), indent=2, sort_keys=True) + "\n"
+    text = json.dumps(openapi_document(), indent=2, sort_keys=True) + "\n"
     if out is None:
         typer.echo(text, nl=False)
     else:
         out.write_text(text)
+
+
+@app.command("ground")
+def ground(
+    out: Annotated[Path, typer.Option(help="Write result.json here.")] = Path("out/result.json"),
+    rgb: Annotated[Path | None, typer.Option(help="RGB image (PNG/JPEG).")] = None,
+    depth: Annotated[Path | None, typer.Option(help="Depth: 16-bit PNG in mm or .npy in m.")] = None,
+    intrinsics: Annotated[
+        str | None, typer.Option(help="JSON or a JSON file: {fx, fy, cx, cy, width, height}.")
+    ] = None,
+    instruction: Annotated[str | None, typer.Option(help="The instruction, e.g. 'cut the cake'.")] = None,
+    pose: Annotated[str | None, typer.Option(help="T_world_camera as JSON 4×4 or a JSON file.")] = None,
+    task: Annotated[str | None, typer.Option(help="Or a scene-kit scene: its task type.")] = None,
+    seed: Annotated[int, typer.Option(help="Scene-kit seed (with --task).")] = 0,
+    occlusion: Annotated[float, typer.Option(help="Scene-kit occlusion (with --task).")] = 0.0,
+    plan: Annotated[bool, typer.Option(help="Plan a Panda trajectory.")] = True,
+    views: Annotated[int, typer.Option(help="Views per object.")] = 8,
+    server: Annotated[
+        str | None, typer.Option(help="Gateway URL; default: run in-process (embedded).")
+    ] = None,
+    api_key: Annotated[
+        str | None, typer.Option(envvar="GROW2_API_KEY", help="Bearer key for --server.")
+    ] = None,
+) -> None:
+    """Ground one request (RGB-D files or a scene-kit scene) with a progress bar fed by the job's events."""
+    from rich.progress import Progress
+
+    from services.pipeline.graph import STAGES
+
+    def load_json(text: str | None, what: str):
+        if text is None:
+            return None
+        try:
+            return json.loads(Path(text).read_text() if Path(text).is_file() else text)
+        except (OSError, ValueError) as exc:
+            _fail(f"invalid {what}: {exc}")
+
+    options = {"plan": plan, "n_views": views}
+    if task is not None:
+        body = {"scene": {"task": task, "seed": seed, "occlusion": occlusion}, "options": options}
+        if instruction:
+            body["instruction"] = instruction
+    else:
+        if not (rgb and depth and intrinsics and instruction):
+            _fail("give --rgb, --depth, --intrinsics and --instruction (or --task for a scene-kit scene)")
+        import base64
+
+        for p in (rgb, depth):
+            if not p.is_file():
+                _fail(f"{p} does not exist")
+        body = {
+            "observation": {
+                "rgb": base64.b64encode(rgb.read_bytes()).decode(),
+                "depth": base64.b64encode(depth.read_bytes()).decode(),
+                "intrinsics": load_json(intrinsics, "intrinsics"),
+                "T_world_camera": load_json(pose, "pose"),
+            },
+            "instruction": instruction,
+            "options": options,
+        }
+    from services.client import Grow2Client
+    from services.client import Grow2Error as ClientError
+
+    if server is None:
+        from fastapi.testclient import TestClient
+
+        from services.common.settings import Settings
+        from services.gateway.app import create_app
+
+        client = Grow2Client(http=TestClient(create_app(Settings(broker_url=None))))
+    else:
+        client = Grow2Client(server, api_key=api_key)
+    try:
+        job = client.submit(body)
+        names = [s.name for s in STAGES]
+        with Progress(transient=False) as bar:
+            t = bar.add_task("queued", total=len(names))
+            for ev in client.events(job.id):
+                if ev.type == "stage_start":
+                    bar.update(t, description=ev.stage)
+                elif ev.type == "stage_end" and ev.item is None:
+                    bar.update(t, completed=names.index(ev.stage) + 1)
+                elif ev.type == "stage_end":
+                    bar.update(t, description=f"{ev.stage} ({ev.item})")
+                elif ev.type == "job" and ev.status in ("succeeded", "failed", "cancelled"):
+                    bar.update(t, completed=len(names), description=ev.status)
+        job = client.wait(job.id, timeout=5)
+    except ClientError as exc:
+        _fail(str(exc))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(job.model_dump_json(indent=1) + "\n")
+    r = job.result
+    s = r.selection
+    typer.echo(
+        f"tool {s.tool} (grasp {s.grasp_part}, act {s.function_part}), target {s.target} ({s.target_part}); "
+        f"regions {list(r.regions)}; plan {'ok' if r.plan and r.plan.get('success') else 'none'} -> {out}"
+    )
 
 
 @app.command("demo")
@@ -117,11 +307,12 @@ def demo(
     reconstructor: Annotated[str, typer.Option(help="classical (default) or oracle.")] = "classical",
     plan: Annotated[bool, typer.Option(help="Plan a Panda trajectory.")] = True,
 ) -> None:
-    """Run the whole pipeline in embedded mode on a scene-kit scene and write its result and figures."""
-    import json as _json
-
-    from services.pipeline.embedded import ground_scene
-    from services.pipeline.report import html_view, overlay_png
+    """Run the whole pipeline in embedded mode (the same stage graph, in-process) on a scene-kit scene and
+    write result.json, overlay.png, view.html and the scene folder."""
+    from services.common.jobs import MemoryJobStore
+    from services.common.settings import Settings
+    from services.pipeline.report import arrays_from_artifacts, html_view, overlay_png
+    from services.pipeline.runner import context_for, run_inline
     from services.simulator.io import write_scene
     from services.simulator.scene import sample_scene
 
@@ -133,15 +324,28 @@ def demo(
         _fail(str(exc))
     out.mkdir(parents=True, exist_ok=True)
     write_scene(scene, out / "scene", overwrite=True)
-    result = ground_scene(scene, reconstructor=reconstructor, plan=plan)
-    overlay_png(result, out / "overlay.png")
-    html_view(result, out / "view.html")
-    result.pop("_arrays")
-    (out / "result.json").write_text(_json.dumps(result, indent=1, default=float) + "\n")
+    settings = Settings(broker_url=None, artifacts_dir=out / "artifacts")
+    ctx, store = context_for(settings), MemoryJobStore()
+    request = {
+        "scene": {"task": task, "seed": seed, "occlusion": 0.3},
+        "instruction": None,
+        "task_type": None,
+        "options": {"reconstructor": reconstructor, "plan": plan, "n_views": 8},
+    }
+    store.create("demo", request)
+    run_inline(ctx, store, "demo")
+    job = store.get("demo")
+    if job["status"] != "succeeded":
+        _fail(f"the job {job['status']}: {job['error']}")
+    result = job["result"]
+    (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
+    figures = {**result, "_arrays": arrays_from_artifacts(result, ctx.artifacts)}
+    overlay_png(figures, out / "overlay.png")
+    html_view(figures, out / "view.html")
     sel = result["selection"]
-    ok = result.get("plan", {}).get("success")
+    ok = (result.get("plan") or {}).get("success")
     typer.echo(
-        f"{scene.instruction!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "
+        f"{result['instruction']!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "
         f"target {sel['target']} ({sel['target_part']}); regions {sorted(result['regions'])}; "
         f"plan {'ok' if ok else 'none' if ok is None else 'failed'} -> {out}"
     )

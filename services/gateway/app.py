@@ -735,3 +735,11 @@ def __getattr__(name: str):  # `uvicorn services.gateway.app:app` builds the app
     if name == "app":
         return create_app()
     raise AttributeError(name)
+
+
+def openapi_document() -> dict:
+    """The OpenAPI document (embedded settings: the routes and schemas do not depend on the mode)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return create_app(Settings(broker_url=None, artifacts_dir=tmp)).openapi()

@@ -84,3 +84,26 @@ def html_view(result: dict, path: Path) -> None:
     allp = np.concatenate([np.array(s["p"]) for s in sets]) if sets else np.zeros((1, 3))
     data = {"sets": sets, "legend": legend, "center": allp.mean(0).tolist(), "title": result["instruction"]}
     path.write_text(_HTML.replace("__DATA__", json.dumps(data)))
+
+
+def arrays_from_artifacts(result: dict, artifacts) -> dict:
+    """What the figures need (``result["_arrays"]``), read back from a finished job's artifacts."""
+    from types import SimpleNamespace
+
+    from services.common.camera import Intrinsics
+    from services.common.observation import rle_decode
+
+    obs = result["observation"]
+    sel = result["selection"]
+    regions = {}
+    for key, r in result["regions"].items():
+        a = artifacts.get_arrays(r["artifacts"]["data"])
+        regions[key] = SimpleNamespace(points=a["points"], points_world=a.get("points_world", a["points"]))
+    return {
+        "rgb": artifacts.get_arrays(obs["arrays"])["rgb"],
+        "masks": {n: rle_decode(o["rle"]) for n, o in result["objects"].items() if o.get("rle")},
+        "tool_id": sel["tool"],
+        "target_id": sel["target"],
+        "regions": regions,
+        "K": Intrinsics(**obs["intrinsics"]),
+    }

@@ -1,0 +1,186 @@
+"""A small Python client for the GROW² gateway: numpy arrays in, typed results out (httpx + Pillow; no torch).
+
+from services.client import Grow2Client
+c = Grow2Client("http://gpu-server:8000", api_key="...")
+job = c.ground(rgb, depth, intrinsics, "cut the cake", T_world_camera=T)   # JobOut with .result
+pts = c.region_points(job.result.regions["tool_grasp"], frame="world")  # (N, 3) metres
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import httpx
+import numpy as np
+from PIL import Image
+
+from services.common.schemas import BatchOut, EventOut, JobOut, RegionOut
+
+FINAL = ("succeeded", "failed", "cancelled")
+
+
+class Grow2Error(RuntimeError):
+    """The server refused a request (status and its message) or a job ended without a result."""
+
+    def __init__(self, message: str, status: int | None = None) -> None:
+        self.status = status
+        super().__init__(message)
+
+
+def encode_rgb(rgb: np.ndarray) -> bytes:
+    """(H, W, 3) uint8 → PNG bytes."""
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def encode_depth(depth: np.ndarray) -> bytes:
+    """(H, W) depth: uint16 mm → 16-bit PNG; floats (m) → ``.npy``."""
+    d = np.asarray(depth)
+    buf = io.BytesIO()
+    if d.dtype == np.uint16:
+        Image.fromarray(d).save(buf, format="PNG")
+    else:
+        np.save(buf, d.astype(np.float32), allow_pickle=False)
+    return buf.getvalue()
+
+
+class Grow2Client:
+    def __init__(
+        self,
+        base_url: str = "http://127.0.0.1:8000",
+        api_key: str | None = None,
+        timeout: float = 120.0,
+        http: httpx.Client | None = None,
+    ) -> None:
+        """``http``: an existing client to use instead (e.g. FastAPI's TestClient for an in-process gateway)."""
+        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
+        self.http = http or httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout)
+        if http is not None and api_key:
+            self.http.headers.update(headers)
+
+    def close(self) -> None:
+        self.http.close()
+
+    def __enter__(self) -> Grow2Client:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _check(self, r: httpx.Response) -> httpx.Response:
+        if r.status_code >= 400:
+            try:
+                detail = r.json().get("detail")
+            except (json.JSONDecodeError, ValueError, AttributeError):
+                detail = r.text
+            raise Grow2Error(f"HTTP {r.status_code}: {detail}", r.status_code)
+        return r
+
+    @staticmethod
+    def observation_body(
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: dict,
+        instruction: str,
+        T_world_camera: np.ndarray | None = None,
+        task_type: str | None = None,
+        **options: Any,
+    ) -> dict:
+        """The JSON body for an RGB-D observation (images as base64)."""
+        return {
+            "observation": {
+                "rgb": base64.b64encode(encode_rgb(rgb)).decode(),
+                "depth": base64.b64encode(encode_depth(depth)).decode(),
+                "intrinsics": dict(intrinsics),
+                "T_world_camera": None if T_world_camera is None else np.asarray(T_world_camera).tolist(),
+            },
+            "instruction": instruction,
+            "task_type": task_type,
+            "options": options,
+        }
+
+    def submit(self, body: dict) -> JobOut:
+        """POST /v1/jobs (returns at once)."""
+        return JobOut.model_validate(self._check(self.http.post("/v1/jobs", json=body)).json())
+
+    def job(self, job_id: str) -> JobOut:
+        return JobOut.model_validate(self._check(self.http.get(f"/v1/jobs/{job_id}")).json())
+
+    def cancel(self, job_id: str) -> JobOut:
+        return JobOut.model_validate(self._check(self.http.delete(f"/v1/jobs/{job_id}")).json())
+
+    def events(self, job_id: str, after: int = 0) -> Iterator[EventOut]:
+        """Server-sent events of a job until its final status."""
+        with self.http.stream("GET", f"/v1/jobs/{job_id}/events", params={"after": after}, timeout=None) as r:
+            self._check(r)
+            for line in r.iter_lines():
+                if line.startswith("data: "):
+                    yield EventOut.model_validate_json(line[6:])
+
+    def wait(self, job_id: str, timeout: float = 600.0, poll: float = 0.2) -> JobOut:
+        """Poll until the job ends; raises Grow2Error if it failed or was cancelled."""
+        deadline = time.monotonic() + timeout
+        while True:
+            job = self.job(job_id)
+            if job.status in FINAL:
+                if job.status != "succeeded":
+                    raise Grow2Error(f"job {job_id} {job.status}: {job.error}")
+                return job
+            if time.monotonic() > deadline:
+                raise Grow2Error(f"job {job_id} still {job.status} after {timeout} s")
+            time.sleep(poll)
+
+    def _ground(self, body: dict, wait: float) -> JobOut:
+        r = self._check(self.http.post("/v1/ground", json=body, params={"wait": wait}))
+        job = JobOut.model_validate(r.json())
+        if job.status not in FINAL:
+            job = self.wait(job.id)
+        if job.status != "succeeded":
+            raise Grow2Error(f"job {job.id} {job.status}: {job.error}")
+        return job
+
+    def ground(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: dict,
+        instruction: str,
+        T_world_camera: np.ndarray | None = None,
+        task_type: str | None = None,
+        wait: float = 60.0,
+        **options: Any,
+    ) -> JobOut:
+        """Ground an instruction on one RGB-D image (depth uint16 mm or float m); blocks until the result."""
+        body = self.observation_body(
+            rgb, depth, intrinsics, instruction, T_world_camera, task_type, **options
+        )
+        return self._ground(body, wait)
+
+    def ground_scene(
+        self, task: str, seed: int = 0, occlusion: float = 0.0, wait: float = 60.0, **options: Any
+    ) -> JobOut:
+        """Ground a scene-kit scene sampled on the server (the embedded default's input)."""
+        body = {"scene": {"task": task, "seed": seed, "occlusion": occlusion}, "options": options}
+        return self._ground(body, wait)
+
+    def artifact(self, artifact_id: str) -> bytes:
+        return self._check(self.http.get(f"/v1/artifacts/{artifact_id}")).content
+
+    def region_points(self, region: RegionOut, frame: str = "camera") -> np.ndarray:
+        """All points of a region, (N, 3) metres, in the camera or world frame (from its .npz artifact)."""
+        with np.load(io.BytesIO(self.artifact(region.artifacts["data"])), allow_pickle=False) as z:
+            return z["points" if frame == "camera" else "points_world"]
+
+    def batch(self, bodies: list[dict]) -> BatchOut:
+        return BatchOut.model_validate(
+            self._check(self.http.post("/v1/batches", json={"requests": bodies})).json()
+        )
+
+    def batch_status(self, batch_id: str) -> BatchOut:
+        return BatchOut.model_validate(self._check(self.http.get(f"/v1/batches/{batch_id}")).json())

@@ -1,0 +1,102 @@
+"""Real Redis (127.0.0.1:6379, a database of its own per test session) and real `grow2 worker` processes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import redis
+
+REDIS = os.environ.get("GROW2_TEST_REDIS", "redis://127.0.0.1:6379/13")
+ROOT = Path(__file__).resolve().parents[2]
+GROW2 = str(Path(sys.executable).with_name("grow2"))
+
+
+def _redis_or_skip() -> redis.Redis:
+    r = redis.Redis.from_url(REDIS)
+    try:
+        r.ping()
+    except redis.exceptions.ConnectionError:
+        pytest.fail(f"Redis is not answering at {REDIS} (.ci/run starts one)")
+    return r
+
+
+@pytest.fixture
+def service_env(tmp_path):
+    """Env for a gateway + workers sharing one broker DB and one artifact folder; short limits so a lost
+    task is redelivered within seconds."""
+    r = _redis_or_skip()
+    r.flushdb()
+    env = {
+        **os.environ,
+        "GROW2_BROKER_URL": REDIS,
+        "GROW2_ARTIFACTS_DIR": str(tmp_path / "artifacts"),
+        "GROW2_SOFT_TIME_LIMIT": "50",
+        "GROW2_HARD_TIME_LIMIT": "55",
+        "GROW2_VISIBILITY_TIMEOUT": "60",
+        "HF_HUB_OFFLINE": "1",
+        "TOKENIZERS_PARALLELISM": "false",
+    }
+    yield env
+    r.flushdb()
+
+
+class Workers:
+    """Starts `grow2 worker` subprocesses (own process groups) and stops them."""
+
+    def __init__(self, env: dict, logdir: Path) -> None:
+        self.env, self.logdir, self.procs = env, logdir, []
+
+    def start(self, queues: str, name: str, extra_env: dict | None = None) -> subprocess.Popen:
+        log = open(self.logdir / f"worker-{name}-{len(self.procs)}.log", "w")  # noqa: SIM115
+        p = subprocess.Popen(
+            [GROW2, "worker", "--queues", queues, "--name", f"{name}-{len(self.procs)}@%h", "--loglevel", "INFO"],
+            env={**self.env, **(extra_env or {})},
+            cwd=ROOT,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        self.procs.append(p)
+        return p
+
+    def wait_ready(self, queues: list[str], timeout: float = 120.0) -> None:
+        from services.common.jobs import RedisJobStore
+
+        store = RedisJobStore(self.env["GROW2_BROKER_URL"])
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            live = store.workers()
+            if all(live.get(q) for q in queues):
+                return
+            for p in self.procs:
+                if p.poll() is not None:
+                    raise RuntimeError(f"a worker exited with {p.returncode}: see {self.logdir}")
+            time.sleep(0.2)
+        raise TimeoutError(f"no worker for {queues} after {timeout} s")
+
+    def kill(self, p: subprocess.Popen) -> None:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait(10)
+
+    def stop_all(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(15)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.fixture
+def workers(service_env, tmp_path):
+    w = Workers(service_env, tmp_path)
+    yield w
+    w.stop_all()

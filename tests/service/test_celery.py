@@ -1,0 +1,134 @@
+"""The service through real Redis and real worker processes: the same answer as embedded mode, a worker
+SIGKILLed mid-job, and no duplicated stage."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from services.common.jobs import MemoryJobStore
+from services.common.settings import Settings
+from services.gateway.app import create_app
+from services.pipeline.runner import context_for, run_inline
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+ALL = "reasoner,segmenter,reconstructor,grounder,planner,simulator"
+QUEUES = ALL.split(",")
+BODY = {
+    "scene": {"task": "pound", "seed": 2, "occlusion": 0.3},
+    "options": {"reconstructor": "oracle", "plan": False, "n_views": 4},
+}
+
+
+def _gateway(env: dict) -> TestClient:
+    s = Settings(
+        broker_url=env["GROW2_BROKER_URL"],
+        artifacts_dir=env["GROW2_ARTIFACTS_DIR"],
+        soft_time_limit=50,
+        hard_time_limit=55,
+        visibility_timeout=60,
+    )
+    return TestClient(create_app(s))
+
+
+def _wait(client: TestClient, job_id: str, timeout: float) -> dict:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in ("succeeded", "failed", "cancelled"):
+            return job
+        time.sleep(0.2)
+    raise TimeoutError(f"job {job_id} still {job['status']} at {job['stage']}")
+
+
+def _embedded(env: dict) -> dict:
+    from services.gateway.app import create_app  # noqa: F401  (same request normalisation path below)
+
+    s = Settings(broker_url=None, artifacts_dir=env["GROW2_ARTIFACTS_DIR"])
+    store = MemoryJobStore()
+    store.create("e", {**BODY, "instruction": None, "task_type": None, "options": {**_defaults(), **BODY["options"]}})
+    run_inline(context_for(s), store, "e")
+    job = store.get("e")
+    assert job["status"] == "succeeded", job["error"]
+    return job["result"]
+
+
+def _defaults() -> dict:
+    from services.common.schemas import GroundOptions
+
+    return GroundOptions().model_dump()
+
+
+def test_full_job_through_workers_equals_embedded(service_env, workers):
+    workers.start("reasoner,segmenter,simulator", "a")
+    workers.start("reconstructor,grounder,planner", "b")
+    workers.wait_ready(QUEUES)
+    client = _gateway(service_env)
+    ready = client.get("/readyz").json()
+    assert ready["ready"] and ready["mode"] == "celery" and all(ready["workers"][q] >= 1 for q in QUEUES)
+    r = client.post("/v1/jobs", json=BODY)
+    assert r.status_code == 202 and r.headers["location"].endswith(r.json()["id"])
+    job = _wait(client, r.json()["id"], 240)
+    assert job["status"] == "succeeded", job["error"]
+    res = job["result"]
+    emb = _embedded(service_env)
+    assert res["selection"] == emb["selection"]
+    assert set(res["regions"]) == set(emb["regions"]) == {"tool_grasp", "tool_function", "target_function"}
+    for k, reg in res["regions"].items():
+        assert reg["points"] == emb["regions"][k]["points"]
+        np.testing.assert_allclose(reg["centroid_world"], emb["regions"][k]["centroid_world"], atol=1e-9)
+        # Content-addressed: the camera-frame region file is byte-identical. (World-frame arrays can differ in
+        # the last bit: BLAS rounds a matrix product differently across processes.)
+        assert reg["artifacts"]["ply_camera"] == emb["regions"][k]["artifacts"]["ply_camera"]
+        np.testing.assert_allclose(reg["sample_world"], emb["regions"][k]["sample_world"], atol=1e-12)
+    # Artifacts download with their media types.
+    ply = client.get(f"/v1/artifacts/{res['regions']['tool_grasp']['artifacts']['ply_world']}")
+    assert ply.status_code == 200 and ply.content.startswith(b"ply\n")
+    glb = client.get(f"/v1/artifacts/{res['meshes']['tool']['glb']}")
+    assert glb.headers["content-type"] == "model/gltf-binary" and glb.content[:4] == b"glTF"
+    # Events: one start and one end per (stage, item), then exactly one final event.
+    evs = client.get(f"/v1/jobs/{job['id']}/events").text
+    assert evs.count("event: job") == 2 and '"status":"succeeded"' in evs
+    metrics = client.get("/metrics").text
+    assert 'grow2_stage_seconds_count{stage="fuse"}' in metrics and 'grow2_queue_depth{queue="grounder"}' in metrics
+
+
+def _events(client: TestClient, job_id: str) -> list[dict]:
+    import json
+
+    out = []
+    for line in client.get(f"/v1/jobs/{job_id}/events").text.splitlines():
+        if line.startswith("data: "):
+            out.append(json.loads(line[6:]))
+    return out
+
+
+def test_worker_killed_mid_job_then_replaced(service_env, workers):
+    """SIGKILL the grounder worker while it runs `register`: a new worker gets the redelivered task, the job
+    succeeds once, and every (stage, item) ends exactly once."""
+    workers.start("reasoner,segmenter,simulator,reconstructor,planner", "a")
+    victim = workers.start("grounder", "victim")
+    workers.wait_ready(QUEUES)
+    client = _gateway(service_env)
+    body = {**BODY, "options": {**BODY["options"], "n_views": 8}}
+    job_id = client.post("/v1/jobs", json=body).json()["id"]
+    deadline = time.time() + 180
+    while time.time() < deadline:
+        if any(e["type"] == "stage_start" and e.get("stage") == "register" for e in _events(client, job_id)):
+            break
+        time.sleep(0.05)
+    else:
+        raise TimeoutError("register never started")
+    workers.kill(victim)
+    workers.start("grounder", "replacement")
+    job = _wait(client, job_id, 240)
+    assert job["status"] == "succeeded", job["error"]
+    evs = _events(client, job_id)
+    ends = [(e["stage"], e.get("item")) for e in evs if e["type"] == "stage_end"]
+    assert len(ends) == len(set(ends)), "a stage output was stored twice"
+    assert {("register", "tool"), ("register", "target"), ("fuse", "tool_grasp")} <= set(ends)
+    assert sum(e["type"] == "job" and e.get("status") == "succeeded" for e in evs) == 1

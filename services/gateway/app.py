@@ -110,20 +110,23 @@ class BodyLimit:
         too_big = JSONResponse({"detail": f"request body exceeds {self.limit} bytes"}, status_code=413)
         if declared is not None and declared.isdigit() and int(declared) > self.limit:
             return await too_big(scope, receive, send)
-        seen = 0
+        seen, over = 0, False
 
         async def limited() -> dict:
-            nonlocal seen
+            nonlocal seen, over
             msg = await receive()
             if msg["type"] == "http.request":
                 seen += len(msg.get("body", b""))
                 if seen > self.limit:
+                    over = True
                     raise _TooBigError
             return msg
 
         try:
             await self.app(scope, limited, send)
-        except _TooBigError:
+        except Exception:  # also the ExceptionGroup that other middleware wraps it in
+            if not over:
+                raise
             await too_big(scope, receive, send)
 
 

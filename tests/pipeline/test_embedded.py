@@ -5,27 +5,48 @@ import pytest
 from typer.testing import CliRunner
 
 from services.cli import app
-from services.pipeline.embedded import ground_scene
+from services.common.jobs import MemoryJobStore
+from services.common.schemas import GroundOptions
+from services.common.settings import Settings
+from services.pipeline.graph import STAGES
+from services.pipeline.runner import context_for, run_inline
 from services.simulator.scene import sample_scene
 
 pytestmark = pytest.mark.slow
 
 
-def test_embedded_pipeline_grounds_and_plans_a_scene():
+def _run(tmp_path, **options) -> tuple[dict, MemoryJobStore]:
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp_path / "a"))
+    store = MemoryJobStore()
+    req = {
+        "scene": {"task": "pound", "seed": 2, "occlusion": 0.3},
+        "instruction": None,
+        "task_type": None,
+        "options": GroundOptions(reconstructor="oracle", **options).model_dump(),
+    }
+    store.create("j", req)
+    run_inline(ctx, store, "j")
+    job = store.get("j")
+    assert job["status"] == "succeeded", job["error"]
+    return job["result"], store
+
+
+def test_embedded_pipeline_grounds_and_plans_a_scene(tmp_path):
     s = sample_scene("pound", 2, occlusion=0.3)
-    r = ground_scene(s, reconstructor="oracle")
+    r, store = _run(tmp_path)
     sel = r["selection"]
     assert sel["tool"] in r["answer_key"]["acceptable_tools"] and sel["target"] == s.target.category
     assert set(r["regions"]) == {"tool_grasp", "tool_function", "target_function"}
     # The target's head region sits at the top of the peg, in the world frame.
     head = r["regions"]["target_function"]["centroid_world"]
-    peg = s.target.world_vertices()
-    assert abs(head[2] - peg[:, 2].max()) < 0.01
+    assert abs(head[2] - s.target.world_vertices()[:, 2].max()) < 0.01
     assert r["plan"]["success"] and r["plan"]["trajectory"]["positions"]
     assert r["backends"]["reasoner"] == "knowledge" and "oracle" in r["backends"]["segmenter"]
-    assert all(v >= 0 for v in r["timings"].values())
+    assert set(r["timings"]) == {st.name for st in STAGES} and all(v >= 0 for v in r["timings"].values())
+    ends = [(e["stage"], e.get("item")) for e in store.events("j") if e["type"] == "stage_end"]
+    assert len(ends) == len(set(ends)) and ("list_parts", sel["tool"]) in ends
     # Same request, same answer.
-    r2 = ground_scene(s, reconstructor="oracle")
+    r2, _ = _run(tmp_path)
     assert r2["selection"] == sel and r2["regions"].keys() == r["regions"].keys()
     np.testing.assert_allclose(
         r2["regions"]["tool_function"]["centroid_world"], r["regions"]["tool_function"]["centroid_world"]

@@ -55,7 +55,16 @@ class Workers:
     def start(self, queues: str, name: str, extra_env: dict | None = None) -> subprocess.Popen:
         log = open(self.logdir / f"worker-{name}-{len(self.procs)}.log", "w")  # noqa: SIM115
         p = subprocess.Popen(
-            [GROW2, "worker", "--queues", queues, "--name", f"{name}-{len(self.procs)}@%h", "--loglevel", "INFO"],
+            [
+                GROW2,
+                "worker",
+                "--queues",
+                queues,
+                "--name",
+                f"{name}-{len(self.procs)}@%h",
+                "--loglevel",
+                "INFO",
+            ],
             env={**self.env, **(extra_env or {})},
             cwd=ROOT,
             stdout=log,

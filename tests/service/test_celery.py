@@ -50,7 +50,9 @@ def _embedded(env: dict) -> dict:
 
     s = Settings(broker_url=None, artifacts_dir=env["GROW2_ARTIFACTS_DIR"])
     store = MemoryJobStore()
-    store.create("e", {**BODY, "instruction": None, "task_type": None, "options": {**_defaults(), **BODY["options"]}})
+    store.create(
+        "e", {**BODY, "instruction": None, "task_type": None, "options": {**_defaults(), **BODY["options"]}}
+    )
     run_inline(context_for(s), store, "e")
     job = store.get("e")
     assert job["status"] == "succeeded", job["error"]
@@ -94,7 +96,10 @@ def test_full_job_through_workers_equals_embedded(service_env, workers):
     evs = client.get(f"/v1/jobs/{job['id']}/events").text
     assert evs.count("event: job") == 2 and '"status":"succeeded"' in evs
     metrics = client.get("/metrics").text
-    assert 'grow2_stage_seconds_count{stage="fuse"}' in metrics and 'grow2_queue_depth{queue="grounder"}' in metrics
+    assert (
+        'grow2_stage_seconds_count{stage="fuse"}' in metrics
+        and 'grow2_queue_depth{queue="grounder"}' in metrics
+    )
 
 
 def _events(client: TestClient, job_id: str) -> list[dict]:

@@ -374,7 +374,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             if job["status"] in FINAL or time.monotonic() >= deadline:
                 return job
             await asyncio.sleep(min(delay, max(0.0, deadline - time.monotonic())))
-            delay = min(delay * 1.5, 0.1)
+            delay = min(delay * 1.5, 0.02)
 
     def location(job_id: str) -> dict:
         return {"Location": f"/v1/jobs/{job_id}"}

@@ -1,0 +1,109 @@
+"""Redis stopped and restarted (own server with AOF, free port) while jobs run: every job ends — succeeded
+or failed with a clear reason — and none hangs."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import time
+
+import pytest
+import redis
+from fastapi.testclient import TestClient
+
+from services.common.settings import Settings
+from services.gateway.app import create_app
+from tests.service.conftest import Workers
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+BODY = {
+    "scene": {"task": "pound", "seed": 2},
+    "options": {"reconstructor": "oracle", "plan": False, "n_views": 4},
+}
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _redis(port: int, d) -> subprocess.Popen:
+    p = subprocess.Popen(
+        [
+            shutil.which("redis-server"),
+            "--port",
+            str(port),
+            "--bind",
+            "127.0.0.1",
+            "--appendonly",
+            "yes",
+            "--dir",
+            str(d),
+            "--save",
+            "",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    r = redis.Redis(port=port)
+    for _ in range(100):
+        try:
+            r.ping()
+            return p
+        except redis.exceptions.ConnectionError:
+            time.sleep(0.05)
+    raise RuntimeError("redis-server did not start")
+
+
+@pytest.mark.skipif(shutil.which("redis-server") is None, reason="needs the redis-server binary")
+def test_jobs_end_when_redis_restarts(tmp_path):
+    port = _port()
+    url = f"redis://127.0.0.1:{port}/0"
+    server = _redis(port, tmp_path)
+    env = {
+        **__import__("os").environ,
+        "GROW2_BROKER_URL": url,
+        "GROW2_ARTIFACTS_DIR": str(tmp_path / "art"),
+        "GROW2_SOFT_TIME_LIMIT": "50",
+        "GROW2_HARD_TIME_LIMIT": "55",
+        "GROW2_VISIBILITY_TIMEOUT": "60",
+        "HF_HUB_OFFLINE": "1",
+    }
+    w = Workers(env, tmp_path)
+    try:
+        w.start("reasoner,segmenter,simulator", "a")
+        w.start("reconstructor,grounder,planner", "b")
+        w.wait_ready(["reasoner", "grounder", "simulator"])
+        s = Settings(
+            broker_url=url,
+            artifacts_dir=tmp_path / "art",
+            soft_time_limit=50,
+            hard_time_limit=55,
+            visibility_timeout=60,
+        )
+        client = TestClient(create_app(s))
+        ids = [client.post("/v1/jobs", json=BODY).json()["id"] for _ in range(2)]
+        time.sleep(2.0)  # jobs are mid-pipeline
+        server.terminate()
+        server.wait(10)
+        time.sleep(2.0)
+        server = _redis(port, tmp_path)  # AOF brings the jobs and queued tasks back
+        deadline = time.time() + 240
+        done = {}
+        while time.time() < deadline and len(done) < len(ids):
+            for i in ids:
+                try:
+                    j = client.get(f"/v1/jobs/{i}").json()
+                except Exception:
+                    continue
+                if j["status"] in ("succeeded", "failed", "cancelled"):
+                    done[i] = j
+            time.sleep(0.5)
+        assert len(done) == len(ids), "a job hung after the Redis restart"
+        for j in done.values():
+            assert j["status"] == "succeeded" or j["error"], j
+    finally:
+        w.stop_all()
+        server.terminate()
+        server.wait(10)

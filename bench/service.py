@@ -89,26 +89,18 @@ def main() -> None:
             time.sleep(0.5)
         else:
             raise SystemExit("service did not become ready")
-        from services.common.jobs import MemoryJobStore
-        from services.common.schemas import GroundOptions
+        from services.common.schemas import GroundRequest
         from services.common.settings import Settings
-        from services.pipeline.runner import context_for, run_inline
+        from services.pipeline.runner import context_for, run_embedded
 
         ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp / "emb"))
-        record = {
-            **BODY,
-            "instruction": None,
-            "task_type": None,
-            "options": GroundOptions(**BODY["options"]).model_dump(),
-        }
+        record = GroundRequest(**BODY).record()
 
         def embedded() -> float:
-            store = MemoryJobStore()
-            store.create("e", record)
             t = time.perf_counter()
-            run_inline(ctx, store, "e")
+            job = run_embedded(ctx, record)
             dt = time.perf_counter() - t
-            assert store.get("e")["status"] == "succeeded", store.get("e")["error"]
+            assert job["status"] == "succeeded", job["error"]
             return dt
 
         def service() -> tuple[float, float]:

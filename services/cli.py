@@ -309,10 +309,10 @@ def demo(
 ) -> None:
     """Run the whole pipeline in embedded mode (the same stage graph, in-process) on a scene-kit scene and
     write result.json, overlay.png, view.html and the scene folder."""
-    from services.common.jobs import MemoryJobStore
+    from services.common.schemas import GroundRequest
     from services.common.settings import Settings
     from services.pipeline.report import arrays_from_artifacts, html_view, overlay_png
-    from services.pipeline.runner import context_for, run_inline
+    from services.pipeline.runner import context_for, run_embedded
     from services.simulator.io import write_scene
     from services.simulator.scene import sample_scene
 
@@ -324,17 +324,12 @@ def demo(
         _fail(str(exc))
     out.mkdir(parents=True, exist_ok=True)
     write_scene(scene, out / "scene", overwrite=True)
-    settings = Settings(broker_url=None, artifacts_dir=out / "artifacts")
-    ctx, store = context_for(settings), MemoryJobStore()
-    request = {
-        "scene": {"task": task, "seed": seed, "occlusion": 0.3},
-        "instruction": None,
-        "task_type": None,
-        "options": {"reconstructor": reconstructor, "plan": plan, "n_views": 8},
-    }
-    store.create("demo", request)
-    run_inline(ctx, store, "demo")
-    job = store.get("demo")
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=out / "artifacts"))
+    request = GroundRequest(
+        scene={"task": task, "seed": seed, "occlusion": 0.3},
+        options={"reconstructor": reconstructor, "plan": plan, "n_views": 8},
+    )
+    job = run_embedded(ctx, request.record(), "demo")
     if job["status"] != "succeeded":
         _fail(f"the job {job['status']}: {job['error']}")
     result = job["result"]

@@ -17,8 +17,8 @@ from typing import Any
 
 import httpx
 import numpy as np
-from PIL import Image
 
+from services.common.images import png_bytes
 from services.common.schemas import BatchOut, EventOut, JobOut, RegionOut
 
 FINAL = ("succeeded", "failed", "cancelled")
@@ -34,19 +34,16 @@ class Grow2Error(RuntimeError):
 
 def encode_rgb(rgb: np.ndarray) -> bytes:
     """(H, W, 3) uint8 → PNG bytes."""
-    buf = io.BytesIO()
-    Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buf, format="PNG")
-    return buf.getvalue()
+    return png_bytes(np.asarray(rgb, dtype=np.uint8))
 
 
 def encode_depth(depth: np.ndarray) -> bytes:
     """(H, W) depth: uint16 mm → 16-bit PNG; floats (m) → ``.npy``."""
     d = np.asarray(depth)
-    buf = io.BytesIO()
     if d.dtype == np.uint16:
-        Image.fromarray(d).save(buf, format="PNG")
-    else:
-        np.save(buf, d.astype(np.float32), allow_pickle=False)
+        return png_bytes(d)
+    buf = io.BytesIO()
+    np.save(buf, d.astype(np.float32), allow_pickle=False)
     return buf.getvalue()
 
 

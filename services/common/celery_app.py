@@ -6,7 +6,7 @@ from __future__ import annotations
 from celery import Celery
 
 from services.common.settings import Settings
-from services.pipeline.graph import QUEUES, STAGES
+from services.pipeline.graph import STAGES
 
 
 def make_celery(settings: Settings) -> Celery:
@@ -31,10 +31,6 @@ def make_celery(settings: Settings) -> Celery:
         task_default_queue="grounder",
         task_create_missing_queues=True,
         broker_connection_retry_on_startup=True,
-        worker_send_task_events=False,
-        task_track_started=False,
         worker_cancel_long_running_tasks_on_connection_loss=True,
     )
-    app.conf.task_queues = None
-    app.conf.grow2_queues = QUEUES
     return app

@@ -69,7 +69,6 @@ class MemoryJobStore:
         self._stage_sum: dict[str, float] = defaultdict(float)
         self._stage_count: dict[str, int] = defaultdict(int)
         self._outcomes: dict[str, int] = defaultdict(int)
-        self._cond = threading.Condition(self._lock)
 
     def ping(self) -> bool:
         return True
@@ -110,7 +109,6 @@ class MemoryJobStore:
                 return False
             j.update(status="running", stage=stage, updated=_now())
             self._events[job_id].append(_event("stage_start", stage=stage, item=item))
-            self._cond.notify_all()
             return True
 
     def stage_end(self, job_id: str, stage: str, item: str | None, output: Any, seconds: float) -> bool:
@@ -123,7 +121,6 @@ class MemoryJobStore:
             self._events[job_id].append(_event("stage_end", stage=stage, item=item, seconds=seconds))
             self._stage_sum[stage] += seconds
             self._stage_count[stage] += 1
-            self._cond.notify_all()
             return True
 
     def finish(self, job_id: str, status: str, result: dict | None = None, error: str | None = None) -> bool:
@@ -136,17 +133,11 @@ class MemoryJobStore:
             j.update(status=status, result=result, error=error, updated=t, finished=t)
             self._events[job_id].append(_event("job", status=status, error=error))
             self._outcomes[status] += 1
-            self._cond.notify_all()
             return True
 
     def events(self, job_id: str, after: int = 0) -> list[dict]:
         with self._lock:
             return [{"seq": i + 1, **e} for i, e in enumerate(self._events[job_id]) if i + 1 > after]
-
-    def wait_change(self, timeout: float) -> None:
-        """Block until some job changes (or ``timeout`` s)."""
-        with self._cond:
-            self._cond.wait(timeout)
 
     def active_count(self) -> int:
         with self._lock:

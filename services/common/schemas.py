@@ -57,14 +57,11 @@ class GroundOptions(BaseModel):
     masks: bool = Field(True, description="include per-object RLE masks")
 
 
-class GroundRequest(BaseModel):
-    """Exactly one of ``scene`` (scene kit) or ``observation`` (your RGB-D image). ``instruction`` is required
-    with an observation (a scene has its own unless you give one)."""
+class GroundFields(BaseModel):
+    """What every grounding request has besides its input (the multipart form's text fields)."""
 
     model_config = ConfigDict(extra="forbid")
 
-    scene: SceneRef | None = None
-    observation: ObservationIn | None = None
     instruction: str | None = Field(None, max_length=500)
     task_type: TaskType | None = Field(None, description="overrides the reasoner's task type")
     options: GroundOptions = GroundOptions()
@@ -75,6 +72,28 @@ class GroundRequest(BaseModel):
         if v is not None and not v.strip():
             raise ValueError("instruction is empty")
         return v
+
+    def record(self) -> dict:
+        """The job record's fields (JSON-safe); the gateway adds the input (scene or stored observation)."""
+        return {
+            "instruction": self.instruction,
+            "task_type": self.task_type,
+            "options": self.options.model_dump(),
+        }
+
+
+class GroundRequest(GroundFields):
+    """Exactly one of ``scene`` (scene kit) or ``observation`` (your RGB-D image). ``instruction`` is required
+    with an observation (a scene has its own unless you give one)."""
+
+    scene: SceneRef | None = None
+    observation: ObservationIn | None = None
+
+    def record(self) -> dict:
+        rec = super().record()
+        if self.scene is not None:
+            rec["scene"] = self.scene.model_dump()
+        return rec
 
     @model_validator(mode="after")
     def _one_source(self) -> GroundRequest:

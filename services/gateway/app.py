@@ -6,6 +6,7 @@ executor), then serves jobs, progress events, artifacts and batches.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hashlib
 import io
 import json
@@ -20,13 +21,16 @@ from threading import Lock
 from typing import Any
 
 from fastapi import Depends, FastAPI, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, StreamingResponse
 from pydantic import ValidationError
 
 from services import __version__
 from services.common.artifacts import ArtifactNotFoundError, ArtifactStore
+from services.common.camera import Intrinsics
 from services.common.errors import InvalidInputError
+from services.common.images import png_bytes
 from services.common.jobs import FINAL, MemoryJobStore, RedisJobStore
 from services.common.schemas import (
     SCENE_TASKS,
@@ -35,6 +39,7 @@ from services.common.schemas import (
     BatchRequest,
     ErrorOut,
     EventOut,
+    GroundFields,
     GroundRequest,
     Health,
     JobOut,
@@ -214,17 +219,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # ------------------------------------------------------------------------------------------ requests
     def normalise(req: GroundRequest) -> dict:
         """Validated request → the job's record (images become artifacts). Raises HTTPException 4xx/501."""
-        rec: dict[str, Any] = {
-            "instruction": req.instruction,
-            "task_type": req.task_type,
-            "options": req.options.model_dump(),
-        }
+        rec = req.record()
         if req.scene is not None:
             if req.scene.task not in SCENE_TASKS:
                 raise HTTPException(
                     422, f"scene.task: unknown task {req.scene.task!r} (one of {', '.join(SCENE_TASKS)})"
                 )
-            rec["scene"] = req.scene.model_dump()
             return rec
         obs = req.observation
         try:
@@ -233,9 +233,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             pose = inputs.check_observation(rgb, depth, obs.intrinsics, obs.T_world_camera)
         except InvalidInputError as exc:
             raise HTTPException(422, f"observation.{exc}") from None
-        return observation_record(rec, rgb, depth, obs.intrinsics.model_dump(), pose)
+        return store_observation(rec, rgb, depth, obs.intrinsics.model_dump(), pose)
 
-    def observation_record(rec: dict, rgb, depth, intrinsics: dict, pose) -> dict:
+    def store_observation(rec: dict, rgb, depth, intrinsics: dict, pose) -> dict:
+        """Check the backends can serve images, store them as artifacts and add them to the record."""
         from services.reasoner.config import ReasonerSettings
         from services.segmenter.config import SegmenterSettings
 
@@ -255,7 +256,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             )
         rec["observation"] = {
             "arrays": artifacts.put_arrays(rgb=rgb, depth=depth),
-            "rgb_png": artifacts.put(inputs.png_bytes(rgb), "image/png"),
+            "rgb_png": artifacts.put(png_bytes(rgb), "image/png"),
             "intrinsics": intrinsics,
             "T_world_camera": None if pose is None else pose.tolist(),
         }
@@ -265,7 +266,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         """JSON (base64 images) or multipart (files rgb/depth + fields) → the job's record."""
         ctype = request.headers.get("content-type", "")
         if ctype.startswith("multipart/form-data"):
-            return await run_in_pool(_multipart, await request.form())
+            return await run_in_threadpool(multipart, await request.form())
         try:
             body = await request.json()
         except (json.JSONDecodeError, UnicodeDecodeError):
@@ -274,64 +275,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             req = GroundRequest.model_validate(body)
         except ValidationError as exc:
             raise HTTPException(422, _errors(exc)) from None
-        return await run_in_pool(normalise, req)
+        return await run_in_threadpool(normalise, req)
 
-    def _multipart(form) -> dict:
-        def text(name: str, required: bool = False) -> str | None:
-            v = form.get(name)
-            if v is None or (isinstance(v, str) and not v.strip()):
-                if required:
-                    raise HTTPException(422, f"{name}: required")
-                return None
-            if not isinstance(v, str):
-                raise HTTPException(422, f"{name}: must be a text field")
-            return v
-
-        def jfield(name: str, required: bool = False) -> Any:
-            v = text(name, required)
-            if v is None:
-                return None
-            try:
-                return json.loads(v)
-            except json.JSONDecodeError:
-                raise HTTPException(422, f"{name}: not valid JSON") from None
-
-        def file(name: str) -> bytes:
-            f = form.get(name)
-            if f is None or isinstance(f, str):
-                raise HTTPException(422, f"{name}: required file")
-            return f.file.read()
-
-        from services.common.camera import Intrinsics
-        from services.common.schemas import GroundOptions
-
+    def multipart(form) -> dict:
+        """Files ``rgb``, ``depth`` and text fields → the job's record."""
         try:
-            intr = Intrinsics(**(jfield("intrinsics", True) or {}))
-            opts = GroundOptions(**(jfield("options") or {}))
-            instruction = text("instruction", True)
-            probe = GroundRequest.model_validate(
-                {
-                    "observation": {"rgb": "eA==", "depth": "eA==", "intrinsics": intr.model_dump()},
-                    "instruction": instruction,
-                    "task_type": text("task_type"),
-                    "options": opts.model_dump(),
-                }
+            intr = Intrinsics(**(_form_json(form, "intrinsics", True) or {}))
+            fields = GroundFields(
+                instruction=_form_text(form, "instruction", True),
+                task_type=_form_text(form, "task_type"),
+                options=_form_json(form, "options") or {},
             )
         except (ValidationError, TypeError) as exc:
             raise HTTPException(422, _errors(exc) if isinstance(exc, ValidationError) else str(exc)) from None
         try:
-            rgb = inputs.decode_rgb(file("rgb"), settings.max_pixels)
-            depth = inputs.decode_depth(file("depth"), settings.max_pixels)
-            pose = inputs.check_observation(rgb, depth, intr, jfield("T_world_camera"))
+            rgb = inputs.decode_rgb(_form_file(form, "rgb"), settings.max_pixels)
+            depth = inputs.decode_depth(_form_file(form, "depth"), settings.max_pixels)
+            pose = inputs.check_observation(rgb, depth, intr, _form_json(form, "T_world_camera"))
         except InvalidInputError as exc:
             raise HTTPException(422, str(exc)) from None
-        rec = {"instruction": instruction, "task_type": probe.task_type, "options": opts.model_dump()}
-        return observation_record(rec, rgb, depth, intr.model_dump(), pose)
-
-    async def run_in_pool(fn, *args):
-        from fastapi.concurrency import run_in_threadpool
-
-        return await run_in_threadpool(fn, *args)
+        return store_observation(fields.record(), rgb, depth, intr.model_dump(), pose)
 
     def start(record: dict, key: str, batch: str | None = None) -> str:
         job_id = uuid.uuid4().hex
@@ -349,10 +312,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except HTTPException:
             raise
         except Exception as exc:
-            try:
+            with contextlib.suppress(Exception):  # the store may be what is down
                 store.finish(job_id, "failed", error=f"could not be queued: {exc}")
-            finally:
-                raise HTTPException(503, f"broker unavailable: {exc}", headers={"Retry-After": "5"}) from None
+            raise HTTPException(503, f"broker unavailable: {exc}", headers={"Retry-After": "5"}) from None
         return job_id
 
     def get_job(job_id: str) -> dict:
@@ -515,7 +477,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async def stream():
             seq, idle = start_at, 0.0
             while True:
-                evs = await run_in_pool(store.events, job_id, seq)
+                evs = await run_in_threadpool(store.events, job_id, seq)
                 for e in evs:
                     seq = e["seq"]
                     yield f"id: {seq}\nevent: {e['type']}\ndata: {EventOut(**e).model_dump_json(exclude_none=True)}\n\n"
@@ -599,11 +561,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             except HTTPException as exc:
                 return f"{exc.status_code}: {exc.detail}"
 
-        records = [await run_in_pool(norm, r) for r in req.requests]
-        out = await run_in_pool(create_batch, records, key)
-        return JSONResponse(
-            out.model_dump(mode="json"), status_code=202, headers={"Location": f"/v1/batches/{out.id}"}
-        )
+        records = [await run_in_threadpool(norm, r) for r in req.requests]
+        return _accepted(await run_in_threadpool(create_batch, records, key))
 
     @app.post(
         "/v1/batches/archive",
@@ -638,36 +597,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     async def batch_archive(request: Request, key: str = Depends(api_key)):
         """An archive of scene-kit scene folders (each with scene.json); one job per folder."""
-        from services.common.schemas import GroundOptions
-
         form = await request.form()
-        f = form.get("archive")
-        if f is None or isinstance(f, str):
-            raise HTTPException(422, "archive: required file")
+        data = _form_file(form, "archive")
         try:
-            raw = form.get("options")
-            opts = (
-                GroundOptions(**json.loads(raw)) if isinstance(raw, str) and raw.strip() else GroundOptions()
-            )
-        except (json.JSONDecodeError, ValidationError, TypeError) as exc:
+            base = GroundFields(options=_form_json(form, "options") or {}).record()
+        except (ValidationError, TypeError) as exc:
             raise HTTPException(422, f"options: {exc}") from None
-        data = f.file.read()
-        folders = await run_in_pool(_scene_folders, data, settings.max_batch)
-        records: list[dict | str] = []
-        for name, tar_bytes in folders:
-            aid = artifacts.put(tar_bytes, "application/x-tar")
-            records.append(
-                {
-                    "scene": {"archive": aid, "folder": name},
-                    "instruction": None,
-                    "task_type": None,
-                    "options": opts.model_dump(),
-                }
-            )
-        out = await run_in_pool(create_batch, records, key)
-        return JSONResponse(
-            out.model_dump(mode="json"), status_code=202, headers={"Location": f"/v1/batches/{out.id}"}
-        )
+        folders = await run_in_threadpool(_scene_folders, data, settings.max_batch)
+        records: list[dict | str] = [
+            {**base, "scene": {"archive": artifacts.put(tar_bytes, "application/x-tar"), "folder": name}}
+            for name, tar_bytes in folders
+        ]
+        return _accepted(await run_in_threadpool(create_batch, records, key))
 
     @app.get(
         "/v1/batches/{batch_id}",
@@ -680,6 +621,40 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return batch_out(batch_id)
 
     return app
+
+
+def _accepted(batch: BatchOut) -> JSONResponse:
+    return JSONResponse(
+        batch.model_dump(mode="json"), status_code=202, headers={"Location": f"/v1/batches/{batch.id}"}
+    )
+
+
+def _form_text(form, name: str, required: bool = False) -> str | None:
+    v = form.get(name)
+    if v is None or (isinstance(v, str) and not v.strip()):
+        if required:
+            raise HTTPException(422, f"{name}: required")
+        return None
+    if not isinstance(v, str):
+        raise HTTPException(422, f"{name}: must be a text field")
+    return v
+
+
+def _form_json(form, name: str, required: bool = False) -> Any:
+    v = _form_text(form, name, required)
+    if v is None:
+        return None
+    try:
+        return json.loads(v)
+    except json.JSONDecodeError:
+        raise HTTPException(422, f"{name}: not valid JSON") from None
+
+
+def _form_file(form, name: str) -> bytes:
+    f = form.get(name)
+    if f is None or isinstance(f, str):
+        raise HTTPException(422, f"{name}: required file")
+    return f.file.read()
 
 
 def _errors(exc: ValidationError) -> str:

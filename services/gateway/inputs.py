@@ -89,9 +89,3 @@ def check_observation(
             f"say {intrinsics.width}×{intrinsics.height}, the images are {rgb.shape[1]}×{rgb.shape[0]}",
         )
     return None if pose is None else validate_pose(pose, "T_world_camera")
-
-
-def png_bytes(rgb: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(rgb).save(buf, format="PNG")
-    return buf.getvalue()

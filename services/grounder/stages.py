@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.common.camera import Intrinsics, invert
-from services.common.observation import load_observation
+from services.common.observation import load_observation, observation_record
 from services.grounder.core import render_views
 from services.grounder.export import mesh_files, points_ply
 from services.grounder.pointmap import point_map
@@ -43,7 +43,7 @@ def register_and_render(ctx, state, item: str | None) -> dict:
     files = mesh_files(v, f)
     return {
         "object": rec["object"],
-        "registration": {k: val for k, val in reg.to_dict().items()},
+        "registration": reg.to_dict(),
         "mesh": ctx.artifacts.put_arrays(vertices=v, faces=f),
         "mesh_ply": ctx.artifacts.put(files["ply"], "application/x-ply"),
         "mesh_glb": ctx.artifacts.put(files["glb"], "model/gltf-binary"),
@@ -70,8 +70,7 @@ def fuse(ctx, state, item: str | None) -> dict:
         renderer, Intrinsics(**reg["intrinsics"]), poses, views["depth"], views["triangle"], views["bary"]
     )
     region = fuse_masks(renderer, result, masks)
-    obs_rec = state.request.get("observation") or state.out("observe")["observation"]
-    T = obs_rec.get("T_world_camera")
+    T = observation_record(state).get("T_world_camera")
     if T is not None:
         region.with_world(np.asarray(T, dtype=np.float64))
     arrays = {

@@ -20,7 +20,7 @@ from celery import Celery, chord
 
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, STAGES, State, next_stage
+from services.pipeline.graph import BY_NAME, STAGES, State, next_stage, resolve
 from services.pipeline.runner import (
     StageContext,
     StageFailedError,
@@ -167,23 +167,14 @@ def worker_app(settings: Settings, queues: list[str]) -> tuple[Celery, StageCont
     return app, ctx, store, models
 
 
+# Queues whose workers load a model: ``warm(ctx) -> label`` loads it and names it.
 WARMERS = {
-    "reasoner": ("services.reasoner.stages", "services.reasoner.config:ReasonerSettings"),
-    "segmenter": ("services.segmenter.stages", "services.segmenter.config:SegmenterSettings"),
-    "reconstructor": ("services.reconstructor.stages", "services.reconstructor.config:ReconstructorSettings"),
+    "reasoner": "services.reasoner.stages:warm",
+    "segmenter": "services.segmenter.stages:warm",
+    "reconstructor": "services.reconstructor.stages:warm",
 }
 
 
 def warm(ctx: StageContext, queues: list[str]) -> dict[str, str]:
     """Load each queue's backend now (not on the first job); returns queue → backend label."""
-    import importlib
-
-    models = {}
-    for q in queues:
-        if q in WARMERS:
-            mod, cfg_path = WARMERS[q]
-            importlib.import_module(mod).warm(ctx)
-            m, _, attr = cfg_path.partition(":")
-            cfg = getattr(importlib.import_module(m), attr)()
-            models[q] = getattr(cfg, "label", None) or cfg.backend
-    return models
+    return {q: resolve(WARMERS[q])(ctx) for q in queues if q in WARMERS}

@@ -49,8 +49,7 @@ class Stage:
     when: Callable[[State], bool] | None = None
 
     def resolve(self) -> Callable[..., dict]:
-        mod, _, attr = self.fn.partition(":")
-        return getattr(importlib.import_module(mod), attr)
+        return resolve(self.fn)
 
     def applies(self, state: State) -> bool:
         return self.when is None or self.when(state)
@@ -97,5 +96,6 @@ def next_stage(after: str | None, state: State) -> Stage | None:
 
 
 def resolve(path: str) -> Callable[..., Any]:
+    """``"module:attr"`` → the object (imports the module)."""
     mod, _, attr = path.partition(":")
     return getattr(importlib.import_module(mod), attr)

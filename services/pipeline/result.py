@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from services.common.observation import observation_record
 from services.pipeline.graph import REGIONS, State
 
 
@@ -68,7 +69,7 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
         }
         for role, r in reg.items()
     }
-    plan = outs.get("plan", {}).get("plan") if "plan" in outs else None
+    plan = outs.get("plan", {}).get("plan")
     backends = {
         "reasoner": sel_out["backend"],
         "objects": outs["enumerate"]["backend"],
@@ -92,7 +93,7 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
         "backends": backends,
         "box_fallback": fallback,
         "warnings": warnings,
-        "observation": outs["observe"]["observation"] if "observe" in outs else state.request["observation"],
+        "observation": observation_record(state),
     }
     if "observe" in outs:
         result["answer_key"] = outs["observe"]["answer_key"]

@@ -23,11 +23,11 @@ log = logging.getLogger(__name__)
 
 
 class StageContext:
-    """What stage functions get besides the state: settings, the artifact store, and a per-process cache of
-    loaded backends (models load once per worker)."""
+    """What stage functions get besides the state: the artifact store and a per-process cache of loaded
+    backends (models load once per worker). Backends read their own settings (each service's config.py)."""
 
-    def __init__(self, settings: Settings, artifacts: ArtifactStore) -> None:
-        self.settings, self.artifacts = settings, artifacts
+    def __init__(self, artifacts: ArtifactStore) -> None:
+        self.artifacts = artifacts
         self._cache: dict[str, Any] = {}
         self._lock = threading.Lock()
 
@@ -40,21 +40,17 @@ class StageContext:
 
 
 @lru_cache(maxsize=8)
-def _context(root: str, settings_json: str) -> StageContext:
-    return StageContext(Settings.model_validate_json(settings_json), ArtifactStore(Path(root)))
+def _context(root: str) -> StageContext:
+    return StageContext(ArtifactStore(Path(root)))
 
 
 def context_for(settings: Settings) -> StageContext:
-    """One StageContext per process and settings."""
-    return _context(str(settings.artifacts_dir), settings.model_dump_json())
+    """One StageContext per process and artifact folder."""
+    return _context(str(Path(settings.artifacts_dir).resolve()))
 
 
 class StageFailedError(Exception):
-    """A stage raised; the job has been failed with ``reason``."""
-
-    def __init__(self, reason: str) -> None:
-        self.reason = reason
-        super().__init__(reason)
+    """A stage raised; the job has already been failed with this message."""
 
 
 def describe(stage: str, exc: BaseException) -> str:
@@ -145,3 +141,14 @@ def run_inline(
     finally:
         if own:
             pool.shutdown(wait=True)
+
+
+def run_embedded(ctx: StageContext, record: dict, job_id: str = "embedded") -> dict:
+    """Create a job from ``record`` in a fresh in-memory store and run it here; returns the ended job
+    (status, error, result) and, under ``"events"``, its events."""
+    from services.common.jobs import MemoryJobStore
+
+    store = MemoryJobStore()
+    store.create(job_id, record)
+    run_inline(ctx, store, job_id)
+    return {**store.get(job_id), "events": store.events(job_id)}

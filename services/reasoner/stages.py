@@ -5,11 +5,10 @@ observed geometry."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
 from services.common.errors import InvalidInputError
+from services.common.images import png_bytes
 from services.common.observation import load_observation, observation_record, truth
 from services.reasoner.config import ReasonerSettings
 
@@ -23,13 +22,15 @@ def _vlm(ctx):
     return cfg, ctx.cached(f"reasoner:{cfg.model_dump_json()}", cfg.build)
 
 
-def warm(ctx) -> None:
-    """Load the model at worker start (the knowledge reasoner: its sentence-embedding model)."""
-    _, vlm = _vlm(ctx)
+def warm(ctx) -> str:
+    """Load the model at worker start (the knowledge reasoner: its sentence-embedding model); returns the
+    backend's label."""
+    cfg, vlm = _vlm(ctx)
     if vlm is None:
         from services.reasoner.knowledge import _embedder
 
         _embedder()
+    return cfg.label
 
 
 def enumerate_objects(ctx, state, item: str | None) -> dict:
@@ -50,14 +51,11 @@ def enumerate_objects(ctx, state, item: str | None) -> dict:
 
 
 def _crop_png(rgb: np.ndarray, mask: np.ndarray, pad: int = 8) -> bytes:
-    from PIL import Image
-
+    """PNG of the mask's bounding box (+ ``pad`` pixels) in ``rgb``: the part-listing prompt's image."""
     ys, xs = np.nonzero(mask)
     y0, y1 = max(0, ys.min() - pad), min(rgb.shape[0], ys.max() + pad + 1)
     x0, x1 = max(0, xs.min() - pad), min(rgb.shape[1], xs.max() + pad + 1)
-    buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(rgb[y0:y1, x0:x1])).save(buf, format="PNG")
-    return buf.getvalue()
+    return png_bytes(rgb[y0:y1, x0:x1])
 
 
 def list_parts(ctx, state, item: str | None) -> dict:
@@ -95,10 +93,8 @@ def select(ctx, state, item: str | None) -> dict:
         pm = point_map(obs.depth, obs.intrinsics)
         nrm = point_normals(pm)
         masks = ctx.artifacts.get_arrays(seg["masks"])["masks"]
-        cands = [
-            Candidate(n, parts[n], pm[masks[seg["order"].index(n)]], nrm[masks[seg["order"].index(n)]])
-            for n in order
-        ]
+        by_name = dict(zip(seg["order"], masks, strict=True))
+        cands = [Candidate(n, parts[n], pm[by_name[n]], nrm[by_name[n]]) for n in order]
         sel = choose(instruction, cands)
     else:
         from services.reasoner.core import select_tool

@@ -9,16 +9,19 @@ from services.common.observation import load_observation, truth
 from services.reconstructor.config import ReconstructorSettings
 
 
-def backend_name(state) -> str:
-    return state.options.get("reconstructor") or ReconstructorSettings().backend
+def _backend(ctx, cfg: ReconstructorSettings, name: str):
+    """The loaded backend ``name`` (once per process)."""
+    return ctx.cached(f"reconstructor:{name}", lambda: cfg.build(name))
 
 
-def warm(ctx) -> None:
+def warm(ctx) -> str:
+    """Load the server's default backend at worker start; returns its label."""
     cfg = ReconstructorSettings()
-    ctx.cached(f"reconstructor:{cfg.backend}", lambda: cfg.build(cfg.backend))
+    _backend(ctx, cfg, cfg.backend)
+    return cfg.backend
 
 
-def _oracle(ctx, state, T_wc: np.ndarray | None):
+def _oracle(ctx, state, cfg: ReconstructorSettings):
     from services.reconstructor.backends.oracle import OracleReconstructor
 
     t = truth(state)
@@ -30,7 +33,6 @@ def _oracle(ctx, state, T_wc: np.ndarray | None):
         o["instance_id"]: (m[f"v{k}"], m[f"f{k}"], m[f"p{k}"], o["parts"], np.eye(4))
         for k, o in enumerate(t["objects"])
     }
-    cfg = ReconstructorSettings()
     # Meshes are stored in the camera frame, so the oracle's world is the camera (T_world_camera = I).
     return OracleReconstructor(objects, inst, np.eye(4), cfg.oracle_max_rot_deg, cfg.oracle_max_trans)
 
@@ -44,13 +46,9 @@ def reconstruct(ctx, state, item: str | None) -> dict:
     seg = state.out("segment_objects")
     mask = ctx.artifacts.get_arrays(seg["masks"])["masks"][seg["order"].index(name)]
     obs = load_observation(ctx.artifacts, state)
-    which = backend_name(state)
     cfg = ReconstructorSettings()
-    recon = (
-        _oracle(ctx, state, obs.T_world_camera)
-        if which == "oracle"
-        else ctx.cached(f"reconstructor:{which}", lambda: cfg.build(which))
-    )
+    which = state.options.get("reconstructor") or cfg.backend
+    recon = _oracle(ctx, state, cfg) if which == "oracle" else _backend(ctx, cfg, which)
     seed = int(state.options.get("seed", 0))
     rec = recon.reconstruct(obs.rgb, point_map(obs.depth, obs.intrinsics), mask, obs.intrinsics, seed=seed)
     return {

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.segmenter.backends.base import Box, Instance, Segmenter
+from services.segmenter.backends.base import Box, Instance, Segmenter, per_image
 
 
 @dataclass
@@ -22,25 +22,28 @@ class FallbackStats:
 def segment_with_fallback(
     segmenter: Segmenter,
     images: list[np.ndarray],
-    text: str,
-    ask_boxes: Callable[[np.ndarray, str], list[Box]],
+    text: str | list[str],
+    ask_boxes: Callable[[np.ndarray, str], list[Box]] | None,
     threshold: float = 0.5,
     stats: FallbackStats | None = None,
 ) -> list[list[Instance]]:
-    """Text-prompted segmentation of all ``images`` in one call; images with no instance scoring ≥ threshold
-    get VLM boxes (``ask_boxes(image, text)``) and a second, box-prompted batched call."""
+    """Text-prompted segmentation of all ``images`` in one call (``text``: one prompt, or one per image);
+    images with no instance scoring ≥ threshold get VLM boxes (``ask_boxes(image, prompt)``) and a second,
+    box-prompted batched call. ``ask_boxes=None``: no fallback. Returns per image the instances ≥ threshold."""
     stats = stats if stats is not None else FallbackStats()
+    texts = per_image(text, len(images), "text")
     first = [[i for i in inst if i.score >= threshold] for inst in segmenter.segment(images, text)]
     missing = [k for k, inst in enumerate(first) if not inst]
     stats.images += len(images)
     stats.per_image = [k in missing for k in range(len(images))]
-    if not missing:
+    if not missing or ask_boxes is None:
         return first
     stats.fired += len(missing)
-    boxes = [ask_boxes(images[k], text) for k in missing]
+    boxes = [ask_boxes(images[k], texts[k]) for k in missing]
     asked = [k for k, b in zip(missing, boxes, strict=True) if b]
     if asked:
-        second = segmenter.segment([images[k] for k in asked], text, [b for b in boxes if b])
+        prompt = text if isinstance(text, str) else [texts[k] for k in asked]
+        second = segmenter.segment([images[k] for k in asked], prompt, [b for b in boxes if b])
         for k, inst in zip(asked, second, strict=True):
             good = [i for i in inst if i.score >= threshold]
             if good:

@@ -8,8 +8,8 @@ import numpy as np
 from services.common.errors import InvalidInputError
 from services.common.observation import load_observation, rle_encode, truth
 from services.pipeline.graph import REGIONS
-from services.segmenter.backends.base import Instance
 from services.segmenter.config import SegmenterSettings
+from services.segmenter.fallback import FallbackStats, segment_with_fallback
 
 
 def _sam3(ctx):
@@ -25,13 +25,10 @@ def _ask_boxes(ctx):
     return getattr(vlm, "ask_boxes", None)
 
 
-def warm(ctx) -> None:
-    _sam3(ctx)
-
-
-def _best(instances: list[Instance], threshold: float) -> Instance | None:
-    good = [i for i in instances if i.score >= threshold]
-    return max(good, key=lambda i: i.score) if good else None
+def warm(ctx) -> str:
+    """Load SAM3 at worker start (nothing for the oracle); returns the backend's label."""
+    cfg, _ = _sam3(ctx)
+    return cfg.label
 
 
 def segment_objects(ctx, state, item: str | None) -> dict:
@@ -52,19 +49,14 @@ def segment_objects(ctx, state, item: str | None) -> dict:
             if m.any() and o["name"] in names:
                 found.setdefault(o["name"], (m, 1.0))
     else:
-        out = sam.segment([obs.rgb] * len(names), list(names))
+        st = FallbackStats()
         ask = _ask_boxes(ctx) if cfg.fallback else None
-        for name, insts in zip(names, out, strict=True):
-            best = _best(insts, cfg.score_threshold)
-            if best is None and ask is not None:
-                from services.segmenter.fallback import FallbackStats, segment_with_fallback
-
-                st = FallbackStats()
-                best = _best(segment_with_fallback(sam, [obs.rgb], name, ask, cfg.score_threshold, st)[0], 0)
-                fallback["fired"] += st.fired
-                fallback["recovered"] += st.recovered
-            if best is not None:
+        out = segment_with_fallback(sam, [obs.rgb] * len(names), list(names), ask, cfg.score_threshold, st)
+        for name, good in zip(names, out, strict=True):
+            if good:
+                best = max(good, key=lambda i: i.score)
                 found[name] = (best.mask, best.score)
+        fallback = {"fired": st.fired, "recovered": st.recovered}
     for n in names:
         if n not in found:
             warnings.append(f"no mask for {n!r}; it is not a candidate")
@@ -101,7 +93,7 @@ def region_specs(selection: dict) -> dict[str, tuple[str, str, str]]:
     }
 
 
-def _oracle_part_masks(ctx, state, role: str, name: str, part: str, views: dict) -> np.ndarray | None:
+def _oracle_part_masks(ctx, state, name: str, part: str, views: dict) -> np.ndarray | None:
     """The object's true part labels rendered at the view poses (camera frame), where the grounded mesh is
     seen. None when the scene's labels have no such part."""
     from services.common.camera import Intrinsics
@@ -116,8 +108,7 @@ def _oracle_part_masks(ctx, state, role: str, name: str, part: str, views: dict)
     m = ctx.artifacts.get_arrays(t["meshes"])
     r = RaycastRenderer([RenderMesh(m[f"v{k}"], m[f"f{k}"], 1, None, m[f"p{k}"] + 1)])
     res = r.render(Intrinsics(**views["intrinsics"]), [np.asarray(p) for p in views["poses"]])
-    label = res.hit if whole else res.part == o["parts"].index(part) + 1
-    return label
+    return res.hit if whole else res.part == o["parts"].index(part) + 1
 
 
 def segment_parts(ctx, state, item: str | None) -> dict:
@@ -134,7 +125,7 @@ def segment_parts(ctx, state, item: str | None) -> dict:
         if truth(state) is None:
             raise InvalidInputError("observation", "the oracle segmenter needs a scene-kit scene")
         for key, (role, name, part) in specs.items():
-            lab = _oracle_part_masks(ctx, state, role, name, part, reg[role])
+            lab = _oracle_part_masks(ctx, state, name, part, reg[role])
             if lab is None:
                 warnings.append(f"{key}: {name} has no part {part!r} in the scene's labels")
                 continue
@@ -147,31 +138,15 @@ def segment_parts(ctx, state, item: str | None) -> dict:
                 images.append(img)
                 prompts.append(prompt)
                 owner.append((key, k))
-        out = sam.segment(images, prompts)  # all views × parts in one batched call
-        ask = _ask_boxes(ctx) if cfg.fallback else None
-        for key in specs:
-            role = specs[key][0]
             masks[key] = np.zeros(views[role]["triangle"].shape, bool)
-        missing = []
-        for (key, k), insts, img, prompt in zip(owner, out, images, prompts, strict=True):
-            good = [i for i in insts if i.score >= cfg.score_threshold]
+        # All views × parts in one batched call; VLM boxes for the images where text finds nothing.
+        st = FallbackStats()
+        ask = _ask_boxes(ctx) if cfg.fallback else None
+        out = segment_with_fallback(sam, images, prompts, ask, cfg.score_threshold, st)
+        for (key, k), good in zip(owner, out, strict=True):
             if good:
                 masks[key][k] = np.logical_or.reduce([i.mask for i in good])
-            else:
-                missing.append((key, k, img, prompt))
-        if ask is not None and missing:
-            boxes = [ask(img, prompt) for _, _, img, prompt in missing]
-            fallback["fired"] = len(missing)
-            asked = [(m, b) for m, b in zip(missing, boxes, strict=True) if b]
-            if asked:
-                second = sam.segment(
-                    [m[2] for m, _ in asked], [m[3] for m, _ in asked], [b for _, b in asked]
-                )
-                for ((key, k, _, _), _), insts in zip(asked, second, strict=True):
-                    good = [i for i in insts if i.score >= cfg.score_threshold]
-                    if good:
-                        masks[key][k] = np.logical_or.reduce([i.mask for i in good])
-                        fallback["recovered"] += 1
+        fallback = {"fired": st.fired, "recovered": st.recovered}
         for key in list(masks):
             role = specs[key][0]
             masks[key] &= views[role]["triangle"] >= 0

@@ -14,10 +14,10 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from services.common.camera import invert, transform_points
 from services.common.errors import InvalidInputError
+from services.common.images import png_bytes
 from services.simulator.scene import Scene, sample_scene
 
 
@@ -25,12 +25,6 @@ from services.simulator.scene import Scene, sample_scene
 def cached_scene(task: str, seed: int, occlusion: float) -> Scene:
     """Scene sampling is deterministic, so a worker keeps the last few."""
     return sample_scene(task, seed, occlusion=occlusion)
-
-
-def _png(rgb: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(rgb).save(buf, format="PNG")
-    return buf.getvalue()
 
 
 def _from_folder(ctx, ref: dict) -> dict:
@@ -113,7 +107,7 @@ def observe(ctx, state, item: str | None) -> dict:
     return {
         "observation": {
             "arrays": arrays,
-            "rgb_png": ctx.artifacts.put(_png(s["rgb"]), "image/png"),
+            "rgb_png": ctx.artifacts.put(png_bytes(s["rgb"]), "image/png"),
             "intrinsics": s["K"].model_dump(),
             "T_world_camera": s["T_wc"].tolist(),
         },

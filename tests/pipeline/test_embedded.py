@@ -5,35 +5,28 @@ import pytest
 from typer.testing import CliRunner
 
 from services.cli import app
-from services.common.jobs import MemoryJobStore
-from services.common.schemas import GroundOptions
+from services.common.schemas import GroundRequest
 from services.common.settings import Settings
 from services.pipeline.graph import STAGES
-from services.pipeline.runner import context_for, run_inline
+from services.pipeline.runner import context_for, run_embedded
 from services.simulator.scene import sample_scene
 
 pytestmark = pytest.mark.slow
 
 
-def _run(tmp_path, **options) -> tuple[dict, MemoryJobStore]:
+def _run(tmp_path, **options) -> tuple[dict, list[dict]]:
     ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp_path / "a"))
-    store = MemoryJobStore()
-    req = {
-        "scene": {"task": "pound", "seed": 2, "occlusion": 0.3},
-        "instruction": None,
-        "task_type": None,
-        "options": GroundOptions(reconstructor="oracle", **options).model_dump(),
-    }
-    store.create("j", req)
-    run_inline(ctx, store, "j")
-    job = store.get("j")
+    req = GroundRequest(
+        scene={"task": "pound", "seed": 2, "occlusion": 0.3}, options={"reconstructor": "oracle", **options}
+    )
+    job = run_embedded(ctx, req.record())
     assert job["status"] == "succeeded", job["error"]
-    return job["result"], store
+    return job["result"], job["events"]
 
 
 def test_embedded_pipeline_grounds_and_plans_a_scene(tmp_path):
     s = sample_scene("pound", 2, occlusion=0.3)
-    r, store = _run(tmp_path)
+    r, events = _run(tmp_path)
     sel = r["selection"]
     assert sel["tool"] in r["answer_key"]["acceptable_tools"] and sel["target"] == s.target.category
     assert set(r["regions"]) == {"tool_grasp", "tool_function", "target_function"}
@@ -43,7 +36,7 @@ def test_embedded_pipeline_grounds_and_plans_a_scene(tmp_path):
     assert r["plan"]["success"] and r["plan"]["trajectory"]["positions"]
     assert r["backends"]["reasoner"] == "knowledge" and "oracle" in r["backends"]["segmenter"]
     assert set(r["timings"]) == {st.name for st in STAGES} and all(v >= 0 for v in r["timings"].values())
-    ends = [(e["stage"], e.get("item")) for e in store.events("j") if e["type"] == "stage_end"]
+    ends = [(e["stage"], e.get("item")) for e in events if e["type"] == "stage_end"]
     assert len(ends) == len(set(ends)) and ("list_parts", sel["tool"]) in ends
     # Same request, same answer.
     r2, _ = _run(tmp_path)

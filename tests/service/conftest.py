@@ -26,23 +26,39 @@ def _redis_or_skip() -> redis.Redis:
     return r
 
 
-@pytest.fixture
-def service_env(tmp_path):
-    """Env for a gateway + workers sharing one broker DB and one artifact folder; short limits so a lost
-    task is redelivered within seconds."""
-    r = _redis_or_skip()
-    r.flushdb()
-    env = {
+# Short limits so a lost task is redelivered within a minute.
+LIMITS = {"soft_time_limit": 50, "hard_time_limit": 55, "visibility_timeout": 60}
+
+
+def service_env_for(url: str, artifacts: Path) -> dict:
+    """Env for workers sharing one broker and one artifact folder."""
+    return {
         **os.environ,
-        "GROW2_BROKER_URL": REDIS,
-        "GROW2_ARTIFACTS_DIR": str(tmp_path / "artifacts"),
-        "GROW2_SOFT_TIME_LIMIT": "50",
-        "GROW2_HARD_TIME_LIMIT": "55",
-        "GROW2_VISIBILITY_TIMEOUT": "60",
+        "GROW2_BROKER_URL": url,
+        "GROW2_ARTIFACTS_DIR": str(artifacts),
+        **{f"GROW2_{k.upper()}": str(v) for k, v in LIMITS.items()},
         "HF_HUB_OFFLINE": "1",
         "TOKENIZERS_PARALLELISM": "false",
     }
-    yield env
+
+
+def gateway_for(env: dict):
+    """An in-process gateway (FastAPI TestClient) in Celery mode with the workers' settings."""
+    from fastapi.testclient import TestClient
+
+    from services.common.settings import Settings
+    from services.gateway.app import create_app
+
+    s = Settings(broker_url=env["GROW2_BROKER_URL"], artifacts_dir=env["GROW2_ARTIFACTS_DIR"], **LIMITS)
+    return TestClient(create_app(s))
+
+
+@pytest.fixture
+def service_env(tmp_path):
+    """Env for a gateway + workers on a database of the test Redis, flushed before and after."""
+    r = _redis_or_skip()
+    r.flushdb()
+    yield service_env_for(REDIS, tmp_path / "artifacts")
     r.flushdb()
 
 

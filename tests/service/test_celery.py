@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from services.common.jobs import MemoryJobStore
+from services.common.schemas import GroundRequest
 from services.common.settings import Settings
-from services.gateway.app import create_app
-from services.pipeline.runner import context_for, run_inline
+from services.pipeline.runner import context_for, run_embedded
+from tests.service.conftest import gateway_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -22,17 +22,6 @@ BODY = {
     "scene": {"task": "pound", "seed": 2, "occlusion": 0.3},
     "options": {"reconstructor": "oracle", "plan": False, "n_views": 4},
 }
-
-
-def _gateway(env: dict) -> TestClient:
-    s = Settings(
-        broker_url=env["GROW2_BROKER_URL"],
-        artifacts_dir=env["GROW2_ARTIFACTS_DIR"],
-        soft_time_limit=50,
-        hard_time_limit=55,
-        visibility_timeout=60,
-    )
-    return TestClient(create_app(s))
 
 
 def _wait(client: TestClient, job_id: str, timeout: float) -> dict:
@@ -46,30 +35,17 @@ def _wait(client: TestClient, job_id: str, timeout: float) -> dict:
 
 
 def _embedded(env: dict) -> dict:
-    from services.gateway.app import create_app  # noqa: F401  (same request normalisation path below)
-
-    s = Settings(broker_url=None, artifacts_dir=env["GROW2_ARTIFACTS_DIR"])
-    store = MemoryJobStore()
-    store.create(
-        "e", {**BODY, "instruction": None, "task_type": None, "options": {**_defaults(), **BODY["options"]}}
-    )
-    run_inline(context_for(s), store, "e")
-    job = store.get("e")
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=env["GROW2_ARTIFACTS_DIR"]))
+    job = run_embedded(ctx, GroundRequest(**BODY).record())
     assert job["status"] == "succeeded", job["error"]
     return job["result"]
-
-
-def _defaults() -> dict:
-    from services.common.schemas import GroundOptions
-
-    return GroundOptions().model_dump()
 
 
 def test_full_job_through_workers_equals_embedded(service_env, workers):
     workers.start("reasoner,segmenter,simulator", "a")
     workers.start("reconstructor,grounder,planner", "b")
     workers.wait_ready(QUEUES)
-    client = _gateway(service_env)
+    client = gateway_for(service_env)
     ready = client.get("/readyz").json()
     assert ready["ready"] and ready["mode"] == "celery" and all(ready["workers"][q] >= 1 for q in QUEUES)
     r = client.post("/v1/jobs", json=BODY)
@@ -118,7 +94,7 @@ def test_worker_killed_mid_job_then_replaced(service_env, workers):
     workers.start("reasoner,segmenter,simulator,reconstructor,planner", "a")
     victim = workers.start("grounder", "victim")
     workers.wait_ready(QUEUES)
-    client = _gateway(service_env)
+    client = gateway_for(service_env)
     body = {**BODY, "options": {**BODY["options"], "n_views": 8}}
     job_id = client.post("/v1/jobs", json=body).json()["id"]
     deadline = time.time() + 180

@@ -10,11 +10,8 @@ import time
 
 import pytest
 import redis
-from fastapi.testclient import TestClient
 
-from services.common.settings import Settings
-from services.gateway.app import create_app
-from tests.service.conftest import Workers
+from tests.service.conftest import Workers, gateway_for, service_env_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 BODY = {
@@ -61,28 +58,13 @@ def test_jobs_end_when_redis_restarts(tmp_path):
     port = _port()
     url = f"redis://127.0.0.1:{port}/0"
     server = _redis(port, tmp_path)
-    env = {
-        **__import__("os").environ,
-        "GROW2_BROKER_URL": url,
-        "GROW2_ARTIFACTS_DIR": str(tmp_path / "art"),
-        "GROW2_SOFT_TIME_LIMIT": "50",
-        "GROW2_HARD_TIME_LIMIT": "55",
-        "GROW2_VISIBILITY_TIMEOUT": "60",
-        "HF_HUB_OFFLINE": "1",
-    }
+    env = service_env_for(url, tmp_path / "art")
     w = Workers(env, tmp_path)
     try:
         w.start("reasoner,segmenter,simulator", "a")
         w.start("reconstructor,grounder,planner", "b")
         w.wait_ready(["reasoner", "grounder", "simulator"])
-        s = Settings(
-            broker_url=url,
-            artifacts_dir=tmp_path / "art",
-            soft_time_limit=50,
-            hard_time_limit=55,
-            visibility_timeout=60,
-        )
-        client = TestClient(create_app(s))
+        client = gateway_for(env)
         ids = [client.post("/v1/jobs", json=BODY).json()["id"] for _ in range(2)]
         time.sleep(2.0)  # jobs are mid-pipeline
         server.terminate()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from services.common.artifacts import ArtifactStore
 from services.common.schemas import GroundRequest
 from services.common.settings import Settings
 from services.pipeline.runner import context_for, run_embedded
@@ -56,13 +57,20 @@ def test_full_job_through_workers_equals_embedded(service_env, workers):
     emb = _embedded(service_env)
     assert res["selection"] == emb["selection"]
     assert set(res["regions"]) == set(emb["regions"]) == {"tool_grasp", "tool_function", "target_function"}
+    store = ArtifactStore(service_env["GROW2_ARTIFACTS_DIR"])
     for k, reg in res["regions"].items():
         assert reg["points"] == emb["regions"][k]["points"]
-        np.testing.assert_allclose(reg["centroid_world"], emb["regions"][k]["centroid_world"], atol=1e-9)
-        # Content-addressed: the camera-frame region file is byte-identical. (World-frame arrays can differ in
-        # the last bit: BLAS rounds a matrix product differently across processes.)
-        assert reg["artifacts"]["ply_camera"] == emb["regions"][k]["artifacts"]["ply_camera"]
-        np.testing.assert_allclose(reg["sample_world"], emb["regions"][k]["sample_world"], atol=1e-12)
+        # Same geometry to 1 µm. Not bit-identical: open3d's ICP sums its normal equations over OpenMP threads,
+        # so the registered pose (and everything after it) can differ by ~1e-8 m between two processes.
+        np.testing.assert_allclose(reg["centroid_world"], emb["regions"][k]["centroid_world"], atol=1e-6)
+        np.testing.assert_allclose(reg["sample_world"], emb["regions"][k]["sample_world"], atol=1e-6)
+        a = store.get_arrays(reg["artifacts"]["data"])
+        b = store.get_arrays(emb["regions"][k]["artifacts"]["data"])
+        assert set(a) == set(b)
+        # A ray grazing an edge may pick the neighbouring triangle; the hit point is the same to 1 µm.
+        assert np.mean(a["triangle_ids"] == b["triangle_ids"]) > 0.999
+        for name in ("points", "points_world"):
+            np.testing.assert_allclose(a[name], b[name], atol=1e-6)
     # Artifacts download with their media types.
     ply = client.get(f"/v1/artifacts/{res['regions']['tool_grasp']['artifacts']['ply_world']}")
     assert ply.status_code == 200 and ply.content.startswith(b"ply\n")

@@ -7,12 +7,14 @@
    erosion/dilation, false-positive blobs, one dropped view) with DBSCAN vs the raw union. The
    occlusion rows keep only objects with less than 80 % visible.
 2. Registration: oracle meshes perturbed by up to 15° / 5 cm, observed depth with 2 mm noise; success =
-   rotation error ≤ 3° (modulo the object's symmetry) and centroid translation ≤ 5 mm.
+   rotation error ≤ 3° (modulo the object's declared symmetry) and centroid translation ≤ 5 mm. Beside
+   it, VSD (visible surface discrepancy, τ = 5 mm) < 0.3: how many of the failures are poses the camera
+   cannot tell from the true one (a pen spun about its axis, a mug whose handle is hidden).
 3. Speed per object (ICP + 8 views + back-projection + DBSCAN) on a ~50k-face mesh at 640×480 against a
    naive version (trimesh rays one view at a time, per-pixel Python gathering, DBSCAN on raw points)
    timed in the same run.
 
-    python bench/grounding.py [--quick] [--scenes 50] [--registrations 60]
+    python bench/grounding.py [--quick] [--scenes 50] [--registrations 200]
 """
 
 from __future__ import annotations
@@ -29,10 +31,10 @@ from services.common.camera import Intrinsics, invert, look_at
 from services.common.render import RaycastRenderer, RenderMesh
 from services.grounder.core import corrupt_masks, oracle_view_masks, render_views, single_view_region
 from services.grounder.fusion import FusionConfig, FusionError, fuse
-from services.grounder.metrics import pose_error
+from services.grounder.metrics import pose_error, visible_surface_discrepancy
 from services.grounder.pointmap import point_map
 from services.grounder.region import region_iou
-from services.grounder.registration import register
+from services.grounder.registration import PROFILES, register
 from services.reconstructor.backends.oracle import OracleReconstructor, random_perturbation
 from services.simulator.objects import CATEGORIES, build_object
 from services.simulator.scene import sample_scene
@@ -127,7 +129,7 @@ def print_table(title: str, res: dict) -> None:
         )
 
 
-def registration_study(n: int) -> tuple[list, dict]:
+def registration_study(n: int, profile: str = "robust") -> tuple[list, dict]:
     rows = []
     by_cat: dict = defaultdict(list)
     i = 0
@@ -147,11 +149,18 @@ def registration_study(n: int) -> tuple[list, dict]:
                 continue
             rec = orc.reconstruct(obs.rgb[0], pm, mask, s.intrinsics, seed=100 * i + o.instance_id)
             P = np.array(rec.metadata["perturbation"])
-            reg = register(rec.vertices, rec.faces, pm[mask], s.intrinsics, seed=i)
+            reg = register(rec.vertices, rec.faces, pm[mask], s.intrinsics, PROFILES[profile], seed=i)
             T_co = invert(s.T_world_camera) @ o.T_world_object
             rot, tr = pose_error(reg.T @ P, T_co, o.mesh.vertices, CATEGORIES[o.category].symmetry)
             ok = rot <= 3.0 and tr <= 0.005
-            rows.append((o.category, rot, tr, ok, reg.ok))
+            v_est = rec.vertices @ reg.T[:3, :3].T + reg.T[:3, 3]
+            v_gt = o.mesh.vertices @ T_co[:3, :3].T + T_co[:3, 3]
+            d_est, d_gt = (
+                RaycastRenderer([RenderMesh(v, o.mesh.faces, 1)]).render(s.intrinsics, [np.eye(4)]).depth[0]
+                for v in (v_est, v_gt)
+            )
+            vsd = visible_surface_discrepancy(d_est, d_gt, noisy)
+            rows.append((o.category, rot, tr, ok, reg.ok, vsd))
             by_cat[o.category].append(ok)
         i += 1
     return rows, by_cat
@@ -174,9 +183,9 @@ def _speed_setup():
     return pm_, K, v_pert, observed, up
 
 
-def ours_once(pm_, K, v_pert, observed, up) -> float:
+def ours_once(pm_, K, v_pert, observed, up, profile: str = "robust") -> float:
     t = time.perf_counter()
-    reg = register(v_pert, pm_.faces, observed, K)
+    reg = register(v_pert, pm_.faces, observed, K, PROFILES[profile])
     v_reg = v_pert @ reg.T[:3, :3].T + reg.T[:3, 3]
     mv = render_views(v_reg, pm_.faces, up, face_part=pm_.face_part)
     fuse(mv.renderer, mv.result, oracle_view_masks(mv, pm_.part_names.index("spout")))
@@ -184,10 +193,10 @@ def ours_once(pm_, K, v_pert, observed, up) -> float:
 
 
 def naive_once(pm_, K, v_pert, observed, up) -> float:
-    """Same work, written naively: ICP as ours (open3d), but trimesh rays per view, a per-pixel Python loop
+    """Same work, written naively: ICP as ours (open3d, the fast profile), but trimesh rays per view, a per-pixel Python loop
     to gather hit points, and DBSCAN on every raw point."""
     t = time.perf_counter()
-    reg = register(v_pert, pm_.faces, observed, K)
+    reg = register(v_pert, pm_.faces, observed, K, PROFILES["fast"])
     v_reg = v_pert @ reg.T[:3, :3].T + reg.T[:3, 3]
     mesh = trimesh.Trimesh(v_reg, pm_.faces, process=False)
     from services.grounder.views import ViewConfig, view_poses
@@ -220,7 +229,7 @@ def main() -> None:
     ap.add_argument("--registrations", type=int, default=None)
     args = ap.parse_args()
     n_scenes = args.scenes or (6 if args.quick else 50)
-    n_reg = args.registrations or (15 if args.quick else 60)
+    n_reg = args.registrations or (15 if args.quick else 200)
     t0 = time.perf_counter()
 
     res, occ, count = iou_study(n_scenes)
@@ -244,38 +253,53 @@ def main() -> None:
         f"(> 0: {'PASS' if c_db > c_raw else 'FAIL'})"
     )
 
-    rows, by_cat = registration_study(n_reg)
-    succ = np.mean([r[3] for r in rows])
-    print(f"\n== Registration: {len(rows)} objects, perturbation <= 15 deg / 5 cm, 2 mm depth noise ==")
-    print(
-        f"success (rot <= 3 deg mod symmetry and trans <= 5 mm): {succ:.1%} (>= 95%: {'PASS' if succ >= 0.95 else 'FAIL'})"
-    )
-    print(
-        f"median rotation error {np.median([r[1] for r in rows]):.2f} deg, median translation error "
-        f"{np.median([r[2] for r in rows]) * 1000:.2f} mm; flagged not ok by the registrar: "
-        f"{sum(not r[4] for r in rows)}; failures by category: "
-        + (
-            ", ".join(
-                f"{c} {sum(not x for x in v)}/{len(v)}" for c, v in sorted(by_cat.items()) if not all(v)
-            )
-            or "none"
+    for profile in ("robust", "fast"):
+        rows, by_cat = registration_study(n_reg, profile)
+        succ = np.mean([r[3] for r in rows])
+        print(
+            f"\n== Registration ({profile} profile): {len(rows)} objects, perturbation <= 15 deg / 5 cm, "
+            "2 mm depth noise =="
         )
-    )
+        print(
+            f"success (rot <= 3 deg mod symmetry and trans <= 5 mm): {succ:.1%} "
+            f"(>= 95%: {'PASS' if succ >= 0.95 else 'FAIL'})"
+        )
+        print(
+            f"median rotation error {np.median([r[1] for r in rows]):.2f} deg, median translation error "
+            f"{np.median([r[2] for r in rows]) * 1000:.2f} mm; flagged not ok by the registrar: "
+            f"{sum(not r[4] for r in rows)}; failures by category: "
+            + (
+                ", ".join(
+                    f"{c} {sum(not x for x in v)}/{len(v)}" for c, v in sorted(by_cat.items()) if not all(v)
+                )
+                or "none"
+            )
+        )
+        fails = [r for r in rows if not r[3]]
+        print(
+            f"VSD < 0.3 (tau 5 mm): {np.mean([r[5] < 0.3 for r in rows]):.1%}; strict failures the camera "
+            f"cannot tell from the truth (VSD < 0.3): {sum(r[5] < 0.3 for r in fails)}/{len(fails)}, "
+            f"their VSD max {max([r[5] for r in fails], default=0.0):.2f}"
+        )
 
     setup = _speed_setup()
-    ours_once(*setup)
-    ours = [ours_once(*setup) for _ in range(3 if args.quick else 5)]
+    reps = 3 if args.quick else 7
+    times = {}
+    for profile in ("robust", "fast"):
+        ours_once(*setup, profile)
+        times[profile] = [ours_once(*setup, profile) for _ in range(reps)]
     naive = naive_once(*setup)
-    o = float(np.median(ours))
     print(
         f"\n== Speed per object: ICP + 8 views at 640x480 + back-projection + DBSCAN, {len(setup[0].faces)} faces =="
     )
-    print(
-        f"ours  median {o * 1000:7.1f} ms (min {min(ours) * 1000:.1f})   target <= 250 ms: {'PASS' if o <= 0.25 else 'FAIL'}"
-    )
-    print(
-        f"naive        {naive * 1000:7.1f} ms   speed-up {naive / o:.1f}x (>= 5x: {'PASS' if naive / o >= 5 else 'FAIL'})"
-    )
+    for profile, ts in times.items():
+        o = float(np.median(ts))
+        print(
+            f"ours ({profile:6s}) median {o * 1000:7.1f} ms (min {min(ts) * 1000:.1f})   target <= 250 ms: "
+            f"{'PASS' if o <= 0.25 else 'FAIL'}   speed-up over naive {naive / o:.1f}x "
+            f"(>= 5x: {'PASS' if naive / o >= 5 else 'FAIL'})"
+        )
+    print(f"naive           {naive * 1000:7.1f} ms")
     print(f"\ntotal {time.perf_counter() - t0:.1f} s")
 
 

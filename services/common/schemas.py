@@ -50,6 +50,10 @@ class GroundOptions(BaseModel):
         None, description="default: the server's RECONSTRUCTOR_BACKEND; oracle needs a scene-kit scene"
     )
     n_views: int = Field(8, ge=1, le=32, description="views rendered around each mesh")
+    registration: Literal["robust", "fast"] = Field(
+        "robust",
+        description="robust: local multi-start + re-rendered visible set (slower); fast: one ICP pyramid",
+    )
     plan: bool = Field(True, description="key poses, grasps and a Panda trajectory (five task types)")
     plan_timeout: float = Field(20.0, ge=1.0, le=120.0, description="planner resampling budget, s")
     seed: int = Field(0, ge=0, le=2**31 - 1)

@@ -41,3 +41,34 @@ def pose_error(
         return 0.0, trans
     angles = [Rotation.from_matrix(R_err @ S).magnitude() for S in syms]
     return float(np.degrees(min(angles))), trans
+
+
+def visible_surface_discrepancy(
+    depth_est: np.ndarray,
+    depth_gt: np.ndarray,
+    depth_scene: np.ndarray,
+    tau: float = 0.005,
+    delta: float = 0.015,
+) -> float:
+    """VSD (Hodaň et al., ECCV 2016), the pose error that ignores what the camera cannot see.
+
+    ``depth_est``/``depth_gt`` (H, W) m: the object rendered alone at the estimated / true pose (0 = no
+    hit); ``depth_scene`` (H, W) m: the observed depth (0 = missing). A pixel is visible in a rendering
+    when it hits and is not behind the scene by more than ``delta``; the error is the fraction of the
+    union of the two visible sets where one is missing or the depths differ by more than ``tau``.
+    0 = identical visible surfaces, 1 = no overlap. A spin of a pen about its own axis scores ~0 here
+    while its rotation error is large: the two views of it are indistinguishable.
+    """
+    est, gt, scene = (np.asarray(a, dtype=np.float64) for a in (depth_est, depth_gt, depth_scene))
+    if not (est.shape == gt.shape == scene.shape) or est.ndim != 2:
+        raise ValueError(
+            f"depth maps must share one (H, W) shape, got {est.shape}, {gt.shape}, {scene.shape}"
+        )
+    far = np.where(scene > 0, scene, np.inf)
+    v_est = (est > 0) & (est <= far + delta)
+    v_gt = (gt > 0) & (gt <= far + delta)
+    union = v_est | v_gt
+    if not union.any():
+        return 1.0
+    good = v_est & v_gt & (np.abs(est - gt) < tau)
+    return float(1.0 - good.sum() / union.sum())

@@ -10,7 +10,7 @@ from services.common.observation import load_observation, observation_record
 from services.grounder.core import render_views
 from services.grounder.export import mesh_files, points_ply
 from services.grounder.pointmap import point_map
-from services.grounder.registration import register
+from services.grounder.registration import PROFILES, register
 from services.grounder.views import ViewConfig
 
 
@@ -27,7 +27,8 @@ def register_and_render(ctx, state, item: str | None) -> dict:
     v, f = m["vertices"], m["faces"]
     seed = int(state.options.get("seed", 0))
     warnings = []
-    reg = register(v, f, pm[mask], obs.intrinsics, seed=seed)
+    profile = PROFILES[str(state.options.get("registration", "robust"))]
+    reg = register(v, f, pm[mask], obs.intrinsics, profile, seed=seed)
     if reg.ok:
         v = v @ reg.T[:3, :3].T + reg.T[:3, 3]
     else:

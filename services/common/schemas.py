@@ -52,7 +52,7 @@ class GroundOptions(BaseModel):
     n_views: int = Field(8, ge=1, le=32, description="views rendered around each mesh")
     registration: Literal["robust", "fast"] = Field(
         "robust",
-        description="robust: local multi-start + re-rendered visible set (slower); fast: one ICP pyramid",
+        description="robust: local multi-start + two re-rendered rounds; fast: one start, one re-render (~40 ms less per object)",
     )
     plan: bool = Field(True, description="key poses, grasps and a Panda trajectory (five task types)")
     plan_timeout: float = Field(20.0, ge=1.0, le=120.0, description="planner resampling budget, s")

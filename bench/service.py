@@ -96,11 +96,15 @@ def main() -> None:
         ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp / "emb"))
         record = GroundRequest(**BODY).record()
 
+        emb_t: list[dict] = []
+        svc_t: list[dict] = []
+
         def embedded() -> float:
             t = time.perf_counter()
             job = run_embedded(ctx, record)
             dt = time.perf_counter() - t
             assert job["status"] == "succeeded", job["error"]
+            emb_t.append(job["result"]["timings"])
             return dt
 
         def service() -> tuple[float, float]:
@@ -109,6 +113,7 @@ def main() -> None:
             dt = time.perf_counter() - t
             job = r.json()
             assert job["status"] == "succeeded", job
+            svc_t.append(job["result"]["timings"])
             return dt, job["finished"] - job["created"]
 
         embedded(), service()  # warm caches (scene sampling, models) on both sides
@@ -123,6 +128,18 @@ def main() -> None:
         print(f"p50 service (HTTP+gateway+Celery+Redis) {ps:8.1f} ms")
         print(f"added at p50                            {ps - pe:8.1f} ms  (ratio {ps / pe:.3f})")
         print(f"  of which HTTP + gateway (client wall − job created→finished) {ps - pj:6.1f} ms")
+        # Per stage (first start → last end), median ms: fan-out stages show the cost of serial items.
+        print(f"  {'stage':16s}{'embedded':>10s}{'service':>10s}")
+        se = ss = 0.0
+        for stage in emb_t[-1]:
+            e = statistics.median(t.get(stage, 0.0) for t in emb_t[1:]) * 1000
+            v = statistics.median(t.get(stage, 0.0) for t in svc_t[1:]) * 1000
+            se, ss = se + e, ss + v
+            print(f"  {stage:16s}{e:10.1f}{v:10.1f}")
+        print(
+            f"  {'sum of stages':16s}{se:10.1f}{ss:10.1f}   between stages (hops, joins): "
+            f"embedded {pe - se:.1f} ms, service job {pj - ss:.1f} ms"
+        )
         # Concurrency: submit all at once, wait, check each job ended once.
         t0 = time.perf_counter()
         with ThreadPoolExecutor(args.concurrent) as pool:

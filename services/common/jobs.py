@@ -10,9 +10,11 @@ duplicate it. The final status is also written once: succeeded, failed or cancel
 
 from __future__ import annotations
 
+import asyncio
 import json
 import threading
 import time
+import weakref
 from collections import defaultdict
 from typing import Any, Protocol
 
@@ -37,6 +39,9 @@ class JobStore(Protocol):
         self, job_id: str, status: str, result: dict | None = None, error: str | None = None
     ) -> bool: ...
     def events(self, job_id: str, after: int = 0) -> list[dict]: ...
+    async def await_final(self, job_id: str, timeout: float) -> None:
+        """Return as soon as the job may have ended, or after ``timeout`` s (no polling)."""
+        ...
     def active_count(self) -> int: ...
     def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None: ...
     def get_batch(self, batch_id: str) -> dict | None: ...
@@ -69,6 +74,7 @@ class MemoryJobStore:
         self._stage_sum: dict[str, float] = defaultdict(float)
         self._stage_count: dict[str, int] = defaultdict(int)
         self._outcomes: dict[str, int] = defaultdict(int)
+        self._waiters: dict[str, list[tuple[asyncio.AbstractEventLoop, asyncio.Future]]] = defaultdict(list)
 
     def ping(self) -> bool:
         return True
@@ -133,7 +139,25 @@ class MemoryJobStore:
             j.update(status=status, result=result, error=error, updated=t, finished=t)
             self._events[job_id].append(_event("job", status=status, error=error))
             self._outcomes[status] += 1
-            return True
+            waiters = self._waiters.pop(job_id, [])
+        for loop, fut in waiters:
+            loop.call_soon_threadsafe(lambda f=fut: f.done() or f.set_result(None))
+        return True
+
+    async def await_final(self, job_id: str, timeout: float) -> None:
+        loop = asyncio.get_running_loop()
+        fut = loop.create_future()
+        with self._lock:
+            j = self._jobs.get(job_id)
+            if j is None or j["status"] in FINAL:
+                return
+            self._waiters[job_id].append((loop, fut))
+        try:
+            await asyncio.wait_for(fut, timeout)
+        except TimeoutError:
+            with self._lock:
+                if (loop, fut) in self._waiters.get(job_id, []):
+                    self._waiters[job_id].remove((loop, fut))
 
     def events(self, job_id: str, after: int = 0) -> list[dict]:
         with self._lock:
@@ -204,6 +228,8 @@ redis.call('HINCRBY', KEYS[4], ARGV[1], 1)
 redis.call('EXPIRE', KEYS[1], ARGV[7])
 redis.call('EXPIRE', KEYS[3], ARGV[7])
 redis.call('EXPIRE', KEYS[5], ARGV[7])
+redis.call('RPUSH', KEYS[6], '1')
+redis.call('EXPIRE', KEYS[6], ARGV[7])
 return 1
 """
 
@@ -217,6 +243,8 @@ class RedisJobStore:
         import redis
 
         self.r = redis.Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5)
+        self._url = url
+        self._aio: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # event loop → asyncio client
         self.ttl = int(ttl)
         self._end = self.r.register_script(_STAGE_END)
         self._start = self.r.register_script(_STAGE_START)
@@ -307,6 +335,7 @@ class RedisJobStore:
             self._k(job_id, ":ev"),
             f"{self.P}metrics:outcomes",
             self._k(job_id, ":out"),
+            self._k(job_id, ":done"),
         ]
         args = [
             status,
@@ -318,6 +347,21 @@ class RedisJobStore:
             self.ttl,
         ]
         return bool(self._finish(keys=keys, args=args))
+
+    async def await_final(self, job_id: str, timeout: float) -> None:
+        """BLPOP on the job's ``:done`` list (pushed once by the final write), then push the token back for
+        any other waiter."""
+        if timeout <= 0:
+            return
+        loop = asyncio.get_running_loop()
+        aio = self._aio.get(loop)
+        if aio is None:  # one client per event loop (a test client may run several loops)
+            import redis.asyncio
+
+            aio = self._aio[loop] = redis.asyncio.Redis.from_url(self._url, socket_connect_timeout=5)
+        key = self._k(job_id, ":done")
+        if await aio.blpop([key], timeout=max(timeout, 0.01)) is not None:
+            await aio.rpush(key, "1")
 
     def events(self, job_id: str, after: int = 0) -> list[dict]:
         raw = self.r.lrange(self._k(job_id, ":ev"), after, -1)

@@ -329,14 +329,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return job
 
     async def wait_final(job_id: str, wait: float) -> dict:
+        # Woken by the job's final write (no polling); re-read at least every 2 s so a stalled job is
+        # failed by get_job rather than waited on.
         deadline = time.monotonic() + wait
-        delay = 0.005
         while True:
             job = get_job(job_id)
-            if job["status"] in FINAL or time.monotonic() >= deadline:
+            left = deadline - time.monotonic()
+            if job["status"] in FINAL or left <= 0:
                 return job
-            await asyncio.sleep(min(delay, max(0.0, deadline - time.monotonic())))
-            delay = min(delay * 1.5, 0.02)
+            await store.await_final(job_id, min(left, 2.0))
 
     def location(job_id: str) -> dict:
         return {"Location": f"/v1/jobs/{job_id}"}

@@ -1,10 +1,11 @@
 """Added latency of the service path (HTTP → gateway → Celery → Redis → workers) over embedded mode, and
 50 concurrent jobs with none lost. Prints the figures and the ratio.
 
-    python bench/service.py [--n 20] [--concurrent 50]
+    python bench/service.py [--n 20] [--concurrent 50] [--replicas 1]
 
-Starts its own `grow2 serve` and two solo workers against Redis at 127.0.0.1:6379 (database 12). Cheap
-requests (scene kit, oracle reconstruction, 2 views, no plan) so the orchestration overhead is visible.
+Starts its own `grow2 serve` and two solo workers (``--replicas`` of each) against Redis at 127.0.0.1:6379
+(database 12). Cheap requests (scene kit, oracle reconstruction, 2 views, no plan) so the orchestration
+overhead is visible.
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--concurrent", type=int, default=50)
+    ap.add_argument(
+        "--replicas",
+        type=int,
+        default=1,
+        help="solo workers per queue group (embedded mode runs fan-out items on 4 threads)",
+    )
     args = ap.parse_args()
     redis.Redis.from_url(URL).flushdb()
     tmp = Path(tempfile.mkdtemp(prefix="grow2-bench-"))
@@ -58,7 +65,7 @@ def main() -> None:
     port = free_port()
     procs = [
         subprocess.Popen(
-            [GROW2, "worker", "--queues", q, "--name", f"b{i}@%h", "--loglevel", "WARNING"],
+            [GROW2, "worker", "--queues", q, "--name", f"b{i}-{k}@%h", "--loglevel", "WARNING"],
             env=env,
             cwd=ROOT,
             stdout=subprocess.DEVNULL,
@@ -66,6 +73,7 @@ def main() -> None:
             start_new_session=True,
         )
         for i, q in enumerate(["reasoner,segmenter,simulator", "reconstructor,grounder,planner"])
+        for k in range(args.replicas)
     ]
     procs.append(
         subprocess.Popen(

@@ -337,7 +337,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             left = deadline - time.monotonic()
             if job["status"] in FINAL or left <= 0:
                 return job
-            await store.await_final(job_id, min(left, 2.0))
+            try:
+                await store.await_final(job_id, min(left, 2.0))
+            except Exception:  # the store is down or restarting: back off, and let get_job report it
+                await asyncio.sleep(min(left, 0.1))
 
     def location(job_id: str) -> dict:
         return {"Location": f"/v1/jobs/{job_id}"}

@@ -117,10 +117,11 @@ def _criteria(iterations: int, cfg: RegistrationConfig) -> o3d.pipelines.registr
 def _pyramid(
     points: np.ndarray, voxels: list[float], normals: np.ndarray | None = None, max_points: int = 0
 ) -> list[o3d.geometry.PointCloud]:
-    """Voxel-downsampled clouds with normals for each voxel size. Given ``normals`` are averaged into the
-    voxels; otherwise they are estimated once, on the finest cloud, and averaged into the coarser ones
-    (open3d's voxel_down_sample averages them). The finest cloud is then thinned to ``max_points`` (an
-    even stride over the voxels, so big objects cost no more than small ones; 0: no limit)."""
+    """Voxel-downsampled clouds (m) with unit normals for each voxel size. Given ``normals`` (the mesh's
+    exact ones) are averaged into the voxels; otherwise they are estimated per level from the level's own
+    points (radius ∝ its voxel: coarse levels average the depth noise over a wider patch) and turned
+    towards the camera at the origin. The finest cloud is thinned to ``max_points`` (an even stride over
+    its voxels, so big objects cost no more than small ones; 0: no limit)."""
     fine_v = min(voxels)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     if normals is not None:

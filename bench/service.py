@@ -135,6 +135,10 @@ def main() -> None:
         print(f"p50 embedded (in-process)               {pe:8.1f} ms")
         print(f"p50 service (HTTP+gateway+Celery+Redis) {ps:8.1f} ms")
         print(f"added at p50                            {ps - pe:8.1f} ms  (ratio {ps / pe:.3f})")
+        paired = statistics.median(b - a for a, b in zip(emb, svc, strict=True)) * 1000
+        print(
+            f"  median of paired differences (each service run − the embedded run before it) {paired:6.1f} ms"
+        )
         print(f"  of which HTTP + gateway (client wall − job created→finished) {ps - pj:6.1f} ms")
         # Per stage (first start → last end), median ms: fan-out stages show the cost of serial items.
         print(f"  {'stage':16s}{'embedded':>10s}{'service':>10s}")

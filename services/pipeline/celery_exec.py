@@ -32,6 +32,7 @@ from services.pipeline.runner import (
 
 log = logging.getLogger(__name__)
 MAX_RETRIES = 3
+MAX_INLINE = 2
 
 
 def transient_errors() -> tuple[type[BaseException], ...]:
@@ -71,12 +72,27 @@ def dispatch(
     return True
 
 
-def register_tasks(app: Celery, ctx: StageContext, store: JobStore) -> None:
-    """Define ``grow2.stage.<name>`` for every stage and ``grow2.join`` on ``app`` (worker side)."""
-    transient = transient_errors()
+def register_tasks(
+    app: Celery, ctx: StageContext, store: JobStore, local_queues: tuple[str, ...] = ()
+) -> None:
+    """Define ``grow2.stage.<name>`` for every stage and ``grow2.join`` on ``app`` (worker side).
 
-    def advance(job_id: str, after: str) -> None:
-        if not dispatch(app, store, job_id, after):
+    ``local_queues``: the queues this worker consumes. When the next stage is a single task on one of them,
+    it runs here at once instead of going through the broker (at most ``MAX_INLINE`` in a row, to stay far
+    inside the task's time limit). That is the same worker that would receive it, minus one round trip;
+    a redelivered task re-runs nothing (outputs are stored) and continues the same way.
+    """
+    transient = transient_errors()
+    local = frozenset(local_queues)
+
+    def advance(job_id: str, after: str, state: State | None = None, depth: int = 0) -> None:
+        state = state or load_state(store, job_id)
+        nxt = next_stage(after, state)
+        if nxt is not None and nxt.fanout is None and nxt.queue in local and depth < MAX_INLINE:
+            if run_stage(ctx, store, job_id, nxt.name, None, transient=transient) is not None:
+                advance(job_id, nxt.name, None, depth + 1)
+            return
+        if not dispatch(app, store, job_id, after, state):
             finish_job(ctx, store, job_id)
 
     def on_transient(task, job_id: str, where: str, exc: BaseException):
@@ -116,8 +132,9 @@ def register_tasks(app: Celery, ctx: StageContext, store: JobStore) -> None:
             if missing:
                 store.finish(job_id, "failed", error=f"{stage_name}: items {missing} ended without output")
                 return None
-            if not dispatch(app, store, job_id, stage_name, state):
-                finish_job(ctx, store, job_id)
+            advance(job_id, stage_name, state)
+        except StageFailedError:
+            return None
         except transient as exc:
             return on_transient(self, job_id, f"{stage_name} (join)", exc)
         return None
@@ -162,7 +179,7 @@ def worker_app(settings: Settings, queues: list[str]) -> tuple[Celery, StageCont
     app = make_celery(settings)
     store = RedisJobStore(settings.broker_url, settings.job_ttl)
     ctx = context_for(settings)
-    register_tasks(app, ctx, store)
+    register_tasks(app, ctx, store, tuple(queues))
     models = warm(ctx, queues)
     return app, ctx, store, models
 

@@ -79,6 +79,11 @@ def test_full_job_through_workers_equals_embedded(service_env, workers):
     # Events: one start and one end per (stage, item), then exactly one final event.
     evs = client.get(f"/v1/jobs/{job['id']}/events").text
     assert evs.count("event: job") == 2 and '"status":"succeeded"' in evs
+    # Inline continuation: worker "a" consumes simulator, reasoner and segmenter, so observe runs enumerate
+    # and segment_objects itself; those two never arrive through the broker. Fan-out items always do.
+    log_a = (workers.logdir / "worker-a-0.log").read_text()
+    assert "grow2.stage.observe[" in log_a and "grow2.stage.list_parts[" in log_a
+    assert "grow2.stage.enumerate[" not in log_a and "grow2.stage.segment_objects[" not in log_a
     metrics = client.get("/metrics").text
     assert (
         'grow2_stage_seconds_count{stage="fuse"}' in metrics

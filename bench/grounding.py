@@ -28,14 +28,15 @@ import trimesh
 from sklearn.cluster import DBSCAN
 
 from services.common.camera import Intrinsics, invert, look_at
+from services.common.geometry import point_map
 from services.common.render import RaycastRenderer, RenderMesh
-from services.grounder.core import corrupt_masks, oracle_view_masks, render_views, single_view_region
 from services.grounder.fusion import FusionConfig, FusionError, fuse
-from services.grounder.metrics import pose_error, visible_surface_discrepancy
-from services.grounder.pointmap import point_map
-from services.grounder.region import region_iou
+from services.grounder.metrics import pose_error, region_iou, visible_surface_discrepancy
 from services.grounder.registration import PROFILES, register
+from services.grounder.single_view import single_view_region
+from services.grounder.views import render_views
 from services.reconstructor.backends.oracle import OracleReconstructor, random_perturbation
+from services.simulator.noise import corrupt_masks
 from services.simulator.objects import CATEGORIES, build_object
 from services.simulator.scene import sample_scene
 from services.simulator.task_table import CORE_TASKS, get_task
@@ -86,7 +87,7 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
             rec, mv = views[oid]
             li = rec.part_names.index(part)
             gt = rec.face_part == li
-            masks = oracle_view_masks(mv, li)
+            masks = mv.result.part == li + 1
             row = {
                 CONDITIONS[0]: fuse(mv.renderer, mv.result, masks),
                 CONDITIONS[1]: fuse(mv.renderer, mv.result, masks, FusionConfig(dbscan=False)),
@@ -188,7 +189,7 @@ def ours_once(pm_, K, v_pert, observed, up, profile: str = "robust") -> float:
     reg = register(v_pert, pm_.faces, observed, K, PROFILES[profile])
     v_reg = v_pert @ reg.T[:3, :3].T + reg.T[:3, 3]
     mv = render_views(v_reg, pm_.faces, up, face_part=pm_.face_part)
-    fuse(mv.renderer, mv.result, oracle_view_masks(mv, pm_.part_names.index("spout")))
+    fuse(mv.renderer, mv.result, mv.result.part == pm_.part_names.index("spout") + 1)
     return time.perf_counter() - t
 
 

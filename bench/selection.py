@@ -17,8 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from services.grounder.core import point_normals
-from services.grounder.pointmap import point_map
+from services.common.geometry import point_map, point_normals
 from services.reasoner.knowledge import PART_LEXICON, Candidate, list_parts, select
 from services.simulator.scene import sample_scene
 from services.simulator.task_table import TASKS, get_task

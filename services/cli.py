@@ -10,6 +10,7 @@ import typer
 from pydantic import ValidationError
 
 from services.common.errors import Grow2Error
+from services.common.vocab import FINAL
 
 app = typer.Typer(help="GROW² — open-world affordance grounding for robot tool use.", no_args_is_help=True)
 scene_app = typer.Typer(
@@ -282,7 +283,7 @@ def ground(
                     bar.update(t, completed=names.index(ev.stage) + 1)
                 elif ev.type == "stage_end":
                     bar.update(t, description=f"{ev.stage} ({ev.item})")
-                elif ev.type == "job" and ev.status in ("succeeded", "failed", "cancelled"):
+                elif ev.type == "job" and ev.status in FINAL:
                     bar.update(t, completed=len(names), description=ev.status)
         job = client.wait(job.id, timeout=5)
     except ClientError as exc:

@@ -20,8 +20,7 @@ import numpy as np
 
 from services.common.images import png_bytes
 from services.common.schemas import BatchOut, EventOut, JobOut, RegionOut
-
-FINAL = ("succeeded", "failed", "cancelled")
+from services.common.vocab import FINAL
 
 
 class Grow2Error(RuntimeError):

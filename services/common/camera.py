@@ -1,6 +1,6 @@
 """Pinhole cameras and SE(3) helpers.
 
-Conventions (DESIGN.md §4): metres; the camera frame is OpenCV (x right, y down, z forward);
+Conventions (docs/architecture.md, "Conventions"): metres; the camera frame is OpenCV (x right, y down, z forward);
 ``T_a_b`` is a 4×4 matrix mapping points of frame b into frame a. Pixel (u, v) = (column, row) has
 its centre at integer image coordinates, so a pixel's ray is K⁻¹ [u, v, 1] (the convention of OpenCV
 and of open3d's ``create_from_depth_image``): back-projection is x = (u − cx)·z / fx.

@@ -1,19 +1,18 @@
-"""The one Celery app factory. Rules (DESIGN.md §4): JSON only, late acks, reject on worker loss, prefetch
-1, one queue per service, soft < hard time limit < the broker's visibility timeout (checked by Settings)."""
+"""The one Celery app factory. Rules (docs/architecture.md): JSON only, late acks, reject on worker loss, prefetch
+1, one queue per service (each send names it), soft < hard time limit < the broker's visibility timeout
+(checked by Settings)."""
 
 from __future__ import annotations
 
 from celery import Celery
 
 from services.common.settings import Settings
-from services.pipeline.graph import STAGES
 
 
 def make_celery(settings: Settings) -> Celery:
     if not settings.broker_url:
         raise ValueError("GROW2_BROKER_URL is not set (embedded mode has no Celery app)")
     app = Celery("grow2", broker=settings.broker_url, backend=settings.broker_url)
-    routes = {f"grow2.stage.{s.name}": {"queue": s.queue} for s in STAGES}
     app.conf.update(
         task_serializer="json",
         result_serializer="json",
@@ -27,7 +26,8 @@ def make_celery(settings: Settings) -> Celery:
         broker_transport_options={"visibility_timeout": settings.visibility_timeout},
         result_backend_transport_options={"visibility_timeout": settings.visibility_timeout},
         result_expires=3600,
-        task_routes=routes,
+        # No task_routes: every send names its queue (the stage graph's), and a retry goes back to the
+        # queue it came from.
         task_default_queue="grounder",
         task_create_missing_queues=True,
         broker_connection_retry_on_startup=True,

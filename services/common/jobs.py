@@ -18,8 +18,7 @@ import weakref
 from collections import defaultdict
 from typing import Any, Protocol
 
-FINAL = ("succeeded", "failed", "cancelled")
-STATUSES = ("queued", "running", *FINAL)
+from services.common.vocab import FINAL, STATUSES  # noqa: F401  (STATUSES re-exported)
 
 
 def _now() -> float:

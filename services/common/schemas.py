@@ -1,6 +1,6 @@
 """Wire schemas shared by the gateway, the CLI and the client (pydantic; no torch, no numpy).
 
-Frames and units (DESIGN.md §4): metres; ``*_camera`` in the observing camera's OpenCV frame, ``*_world`` in
+Frames and units (docs/architecture.md, "Conventions"): metres; ``*_camera`` in the observing camera's OpenCV frame, ``*_world`` in
 the frame of ``T_world_camera`` (row-major 4×4); areas m²; times s. Masks are row-major run lengths starting
 with a run of background: ``{"size": [H, W], "counts": [...]}``.
 """
@@ -12,12 +12,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from services.common.camera import Intrinsics
-
-TaskType = Literal["pound", "cut", "lift", "sweep", "pour", "other"]
-# The scene kit's task types (services/simulator/task_table.py; a test keeps the two equal). Kept here so the
-# gateway can check a scene request without importing the scene kit.
-SCENE_TASKS = ("pound", "cut", "lift", "sweep", "pour", "scoop", "stir", "poke", "press", "spread", "pry")
-JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+from services.common.vocab import JobStatus, TaskType
 
 
 class SceneRef(BaseModel):

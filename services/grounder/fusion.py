@@ -14,8 +14,9 @@ import numpy as np
 from sklearn.cluster import DBSCAN
 
 from services.common.errors import InvalidInputError
+from services.common.geometry import OBB
 from services.common.render import RaycastRenderer, RenderResult
-from services.grounder.region import OBB, Region
+from services.grounder.region import Region
 
 
 class FusionError(InvalidInputError):

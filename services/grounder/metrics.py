@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
+
+from services.common.geometry import sample_surface
 
 
 def _symmetry_rotations(symmetry: str | None) -> list[np.ndarray]:
@@ -72,3 +75,41 @@ def visible_surface_discrepancy(
         return 1.0
     good = v_est & v_gt & (np.abs(est - gt) < tau)
     return float(1.0 - good.sum() / union.sum())
+
+
+def region_iou(
+    pred_points: np.ndarray,
+    gt_vertices: np.ndarray,
+    gt_faces: np.ndarray,
+    gt_face_mask: np.ndarray,
+    tol: float = 0.003,
+    n_samples: int = 20000,
+    pred_normals: np.ndarray | None = None,
+    min_normal_dot: float = 0.3,
+) -> float:
+    """Area-weighted IoU of a predicted region against ground-truth part faces (same frame, metres).
+
+    The GT surface is sampled area-uniformly; a sample is *true* if its face is in the part and
+    *predicted* if a predicted point lies within ``tol`` of it (and, given ``pred_normals``, that point's
+    normal agrees with the sample's face normal — so the inside of a 2 mm wall is not credited to a region
+    on its outside). IoU = |pred ∧ true| / |pred ∨ true|.
+    """
+    pts, fi = sample_surface(gt_vertices, gt_faces, n_samples)
+    truth = np.asarray(gt_face_mask, bool)[fi]
+    if len(pred_points) == 0:
+        return 0.0
+    tree = cKDTree(pred_points)
+    if pred_normals is None:
+        d, _ = tree.query(pts, distance_upper_bound=tol)
+        pred = np.isfinite(d)
+    else:
+        v = gt_vertices[gt_faces]
+        fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-18)
+        d, idx = tree.query(pts, k=8, distance_upper_bound=tol)
+        ok = np.isfinite(d)
+        agree = np.zeros(ok.shape, bool)
+        agree[ok] = np.einsum("ki,ki->k", pred_normals[idx[ok]], fn[fi][np.nonzero(ok)[0]]) >= min_normal_dot
+        pred = agree.any(axis=1)
+    union = np.count_nonzero(pred | truth)
+    return float(np.count_nonzero(pred & truth) / union) if union else 0.0

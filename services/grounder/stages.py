@@ -6,12 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from services.common.camera import Intrinsics, invert
+from services.common.geometry import point_map
 from services.common.observation import load_observation, observation_record
-from services.grounder.core import render_views
 from services.grounder.export import mesh_files, points_ply
-from services.grounder.pointmap import point_map
 from services.grounder.registration import PROFILES, register
-from services.grounder.views import ViewConfig
+from services.grounder.views import ViewConfig, render_views
 
 
 def register_and_render(ctx, state, item: str | None) -> dict:

@@ -19,6 +19,7 @@ import numpy as np
 
 from services.common.camera import Intrinsics, look_at
 from services.common.errors import InvalidInputError
+from services.common.render import RaycastRenderer, RenderMesh, RenderResult
 
 
 @dataclass(frozen=True)
@@ -61,3 +62,40 @@ def view_poses(
         direction = math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * up
         poses.append(look_at(center + dist * direction, center, up=up))
     return poses
+
+
+@dataclass
+class MultiView:
+    """K rendered views of one mesh: ``renderer`` (its faces index ``result.triangle``), ``result``,
+    ``poses`` (T_frame_camera), ``intrinsics``."""
+
+    renderer: RaycastRenderer
+    result: RenderResult
+    poses: list[np.ndarray]
+    intrinsics: Intrinsics
+
+
+def render_views(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    up: np.ndarray | None = None,
+    cfg: ViewConfig | None = None,
+    vertex_colors: np.ndarray | None = None,
+    face_part: np.ndarray | None = None,
+) -> MultiView:
+    """Render ``cfg.n_views`` views around the mesh (vertices (V, 3) m, any frame; faces (F, 3)).
+
+    ``face_part`` (F,) optional labels, rendered into ``result.part`` as label + 1 (0 = background).
+    """
+    cfg = cfg or ViewConfig()
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    if faces.ndim != 2 or len(faces) == 0:
+        raise InvalidInputError("mesh.faces", "mesh has no faces")
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    center, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) / 2
+    fp = None if face_part is None else np.asarray(face_part) + 1
+    r = RaycastRenderer([RenderMesh(vertices, faces, 1, vertex_colors, fp)], background=(255, 255, 255))
+    poses = view_poses(center, radius, up, cfg)
+    K = cfg.intrinsics()
+    return MultiView(r, r.render(K, poses), poses, K)

@@ -1,6 +1,6 @@
 """The stage graph as data: order, queue, function (by import path), fan-out and condition of every stage.
 
-Only this module knows the order (DESIGN.md §2). Each stage function is ``fn(ctx, state, item) -> dict``
+Only this module knows the order (docs/architecture.md). Each stage function is ``fn(ctx, state, item) -> dict``
 (JSON-safe; arrays go to the artifact store and the output carries their ids). A fan-out stage runs once per
 item (``item`` is a string) and its items run in parallel; the others run once with ``item=None``.
 Importing this module imports no service: executors resolve ``fn`` only where it runs.
@@ -13,9 +13,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-ROLES = ("tool", "target")
-REGIONS = ("tool_grasp", "tool_function", "target_function")
-QUEUES = ("reasoner", "segmenter", "reconstructor", "grounder", "planner", "simulator")
+from services.common.vocab import QUEUES, REGIONS, ROLES
+
+__all__ = ["BY_NAME", "QUEUES", "STAGES", "Stage", "State", "next_stage", "resolve"]
 
 
 @dataclass

@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 
 from services.common.observation import observation_record
-from services.pipeline.graph import REGIONS, State
+from services.common.vocab import REGIONS
+from services.pipeline.graph import State
 
 
 def stage_timings(events: list[dict]) -> dict[str, float]:

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.grounder.region import OBB, sample_surface
+from services.common.geometry import OBB, sample_surface
 from services.planner.config import KeyPoseSettings
 
 UP = np.array([0.0, 0.0, 1.0])

@@ -10,9 +10,9 @@ import numpy as np
 import trimesh
 
 from services.common.camera import transform_points
+from services.common.geometry import point_map
 from services.common.observation import load_observation
-from services.grounder.pointmap import point_map
-from services.pipeline.graph import REGIONS
+from services.common.vocab import REGIONS
 
 
 def plan(ctx, state, item: str | None) -> dict:

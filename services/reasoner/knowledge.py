@@ -21,6 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from services.common.vocab import coarse_task
 from services.reasoner.parsing import Selection
 
 WHOLE = "*"  # the object itself as a part
@@ -376,13 +377,12 @@ def select(instruction: str, candidates: list[Candidate]) -> Selection:
         f"{gscore:.2f}, total {score:.2f}){runner}; hold it by the {grasp}; act on the "
         f"{target.name}'s {tpart}."
     )
-    coarse = task if task in ("pound", "cut", "lift", "sweep", "pour") else "other"
     return Selection(
         target=target.name,
         target_part=tpart,
         tool=tool.name,
         grasp_part=grasp,
         function_part=fn,
-        task_type=coarse,
+        task_type=coarse_task(task),
         reasoning=reasoning,
     )

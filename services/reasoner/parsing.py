@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import json
 import re
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from services.common.errors import Grow2Error
+from services.common.vocab import TaskType, coarse_task
 
-TaskType = Literal["pound", "cut", "lift", "sweep", "pour", "other"]
 FORBIDDEN_PART_WORDS = {"body", "area", "wall", "edge", "surface", "base", "upper", "interior"}
 ESTABLISHED_PART_NAMES = {"cooking surface"}
 
@@ -186,7 +185,7 @@ def parse_selection(text: str, object_parts: dict[str, list[str]]) -> Selection:
         tool=tool,
         grasp_part=part(tool, raw.tool_info, "tool grasp part"),
         function_part=part(tool, raw.tool_info, "tool action part"),
-        task_type=tt if tt in {"pound", "cut", "lift", "sweep", "pour"} else "other",
+        task_type=coarse_task(tt),
         reasoning=text.split("***")[0].replace("reason:", "").strip()[:2000],
     )
 

@@ -84,8 +84,7 @@ def select(ctx, state, item: str | None) -> dict:
     if len(order) < 2:
         raise InvalidInputError("observation", f"need a tool and a target, found objects {order}")
     if vlm is None:
-        from services.grounder.core import point_normals
-        from services.grounder.pointmap import point_map
+        from services.common.geometry import point_map, point_normals
         from services.reasoner.knowledge import Candidate
         from services.reasoner.knowledge import select as choose
 

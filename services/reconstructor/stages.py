@@ -39,7 +39,7 @@ def _oracle(ctx, state, cfg: ReconstructorSettings):
 
 def reconstruct(ctx, state, item: str | None) -> dict:
     """``item`` = "tool" | "target" → mesh artifact (vertices (V, 3) m camera frame, faces (F, 3))."""
-    from services.grounder.pointmap import point_map
+    from services.common.geometry import point_map
 
     sel = state.out("select")["selection"]
     name = sel[item]

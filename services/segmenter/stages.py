@@ -7,7 +7,7 @@ import numpy as np
 
 from services.common.errors import InvalidInputError
 from services.common.observation import load_observation, rle_encode, truth
-from services.pipeline.graph import REGIONS
+from services.common.vocab import REGIONS
 from services.segmenter.config import SegmenterSettings
 from services.segmenter.fallback import FallbackStats, segment_with_fallback
 

@@ -1,6 +1,6 @@
 """Scene folders: write atomically, read back.
 
-Layout of a scene folder (all frames and units as in DESIGN.md §4):
+Layout of a scene folder (all frames and units as in docs/architecture.md, "Conventions"):
 
 - ``rgb.png``: H×W×3 uint8 colour image.
 - ``depth.png``: H×W uint16 z-depth in millimetres, 0 = missing.

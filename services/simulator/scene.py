@@ -1,7 +1,7 @@
 """Tabletop scene sampling: target, candidate tools and distractors placed on a table in front of a
 Franka Panda, a camera looking at them, an instruction, optional controlled occlusion.
 
-World frame (DESIGN.md §4): metres, z up. The robot base frame is the world frame
+World frame (docs/architecture.md, "Conventions"): metres, z up. The robot base frame is the world frame
 (``T_world_base`` = identity), mounted on the table top at z = 0; the table spans ``table_x`` ×
 ``table_y``. Objects are placed with their centres inside the Panda's comfortable reach: horizontal
 distance from the base in ``reach`` and bearing within ±``max_bearing_deg`` of +x (the arm's

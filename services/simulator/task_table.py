@@ -13,9 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from services.common.vocab import PLANNED_TASKS
 from services.simulator.objects import CATEGORIES
 
-CORE_TASKS = ("pound", "cut", "lift", "sweep", "pour")
+CORE_TASKS = PLANNED_TASKS
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ import pytest
 from fastapi.testclient import TestClient
 from PIL import Image
 
-from services.common.schemas import SCENE_TASKS
 from services.common.settings import Settings
+from services.common.vocab import SCENE_TASKS
 from services.gateway.app import create_app, openapi_document
 
 K = {"fx": 60.0, "fy": 60.0, "cx": 31.5, "cy": 23.5, "width": 64, "height": 48}

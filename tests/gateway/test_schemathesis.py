@@ -12,9 +12,10 @@ from hypothesis import HealthCheck, settings
 
 from services.common.settings import Settings
 from services.gateway.app import create_app
+from tests.redis_server import database
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
-URL = "redis://127.0.0.1:6379/14"
+URL = database(14)  # the test session's own Redis, never the machine's
 SPEC = Path(__file__).parents[2] / "openapi" / "openapi.json"
 
 _tmp = Path("/tmp/grow2-schemathesis")

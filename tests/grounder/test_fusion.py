@@ -3,11 +3,13 @@ import pytest
 import trimesh
 
 from services.common.errors import InvalidInputError
+from services.common.geometry import OBB
 from services.common.render import RaycastRenderer, RenderMesh
-from services.grounder.core import corrupt_masks, oracle_view_masks, render_views, single_view_region
 from services.grounder.fusion import FusionConfig, FusionError, backproject, fuse, largest_cluster
-from services.grounder.region import OBB, region_iou
-from services.grounder.views import ViewConfig, view_poses
+from services.grounder.metrics import region_iou
+from services.grounder.single_view import single_view_region
+from services.grounder.views import ViewConfig, render_views, view_poses
+from services.simulator.noise import corrupt_masks
 
 
 def _labelled_box():
@@ -35,7 +37,7 @@ def test_views_look_at_the_centre_from_the_configured_layout():
 def test_backprojected_points_are_exact_surface_points_of_the_masked_part():
     m, part = _labelled_box()
     mv = render_views(m.vertices, m.faces, np.array([0.0, 0.0, 1.0]), face_part=part)
-    masks = oracle_view_masks(mv, 1)
+    masks = mv.result.part == 1 + 1
     pts, nrm, tri, _view = backproject(mv.renderer, mv.result, masks)
     assert len(pts) > 1000
     np.testing.assert_allclose(pts[:, 0], 0.1, atol=1e-9)  # on the plane x = 0.1
@@ -64,7 +66,7 @@ def test_dbscan_drops_a_far_noise_blob_and_keeps_a_twin_part():
 def test_dbscan_beats_the_raw_union_on_corrupted_masks():
     m, part = _labelled_box()
     mv = render_views(m.vertices, m.faces, np.array([0.0, 0.0, 1.0]), face_part=part)
-    masks = oracle_view_masks(mv, 1)
+    masks = mv.result.part == 1 + 1
     bad = corrupt_masks(
         masks,
         np.random.default_rng(3),

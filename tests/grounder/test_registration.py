@@ -3,9 +3,9 @@ import pytest
 
 from services.common.camera import Intrinsics, invert, look_at
 from services.common.errors import InvalidInputError
+from services.common.geometry import point_map
 from services.common.render import RaycastRenderer, RenderMesh
 from services.grounder.metrics import pose_error
-from services.grounder.pointmap import point_map
 from services.grounder.registration import PROFILES, register, visible_points
 from services.reconstructor.backends.oracle import random_perturbation
 from services.simulator.objects import CATEGORIES, build_object

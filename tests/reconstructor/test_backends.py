@@ -4,7 +4,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.grounder.pointmap import point_map
+from services.common.geometry import point_map
 from services.reconstructor.backends.base import Reconstruction, Reconstructor
 from services.reconstructor.backends.classical import ClassicalReconstructor
 from services.reconstructor.backends.oracle import OracleReconstructor

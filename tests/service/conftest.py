@@ -1,4 +1,5 @@
-"""Real Redis (127.0.0.1:6379, a database of its own per test session) and real `grow2 worker` processes."""
+"""Real Redis (a server of the test session's own on a free port, ``tests/redis_server.py``) and real
+`grow2 worker` processes."""
 
 from __future__ import annotations
 
@@ -12,18 +13,15 @@ from pathlib import Path
 import pytest
 import redis
 
-REDIS = os.environ.get("GROW2_TEST_REDIS", "redis://127.0.0.1:6379/13")
+from tests.redis_server import database
+
 ROOT = Path(__file__).resolve().parents[2]
 GROW2 = str(Path(sys.executable).with_name("grow2"))
 
 
-def _redis_or_skip() -> redis.Redis:
-    r = redis.Redis.from_url(REDIS)
-    try:
-        r.ping()
-    except redis.exceptions.ConnectionError:
-        pytest.fail(f"Redis is not answering at {REDIS} (.ci/run starts one)")
-    return r
+def _own_redis() -> tuple[redis.Redis, str]:
+    url = database(13)
+    return redis.Redis.from_url(url), url
 
 
 # Short limits so a lost task is redelivered within a minute.
@@ -55,10 +53,10 @@ def gateway_for(env: dict):
 
 @pytest.fixture
 def service_env(tmp_path):
-    """Env for a gateway + workers on a database of the test Redis, flushed before and after."""
-    r = _redis_or_skip()
+    """Env for a gateway + workers on a database of the session's own Redis, flushed before and after."""
+    r, url = _own_redis()
     r.flushdb()
-    yield service_env_for(REDIS, tmp_path / "artifacts")
+    yield service_env_for(url, tmp_path / "artifacts")
     r.flushdb()
 
 

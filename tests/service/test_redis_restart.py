@@ -4,13 +4,12 @@ or failed with a clear reason — and none hangs."""
 from __future__ import annotations
 
 import shutil
-import socket
 import subprocess
 import time
 
 import pytest
-import redis
 
+from tests.redis_server import free_port, start_redis
 from tests.service.conftest import Workers, gateway_for, service_env_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -20,42 +19,13 @@ BODY = {
 }
 
 
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _redis(port: int, d) -> subprocess.Popen:
-    p = subprocess.Popen(
-        [
-            shutil.which("redis-server"),
-            "--port",
-            str(port),
-            "--bind",
-            "127.0.0.1",
-            "--appendonly",
-            "yes",
-            "--dir",
-            str(d),
-            "--save",
-            "",
-        ],
-        stdout=subprocess.DEVNULL,
-    )
-    r = redis.Redis(port=port)
-    for _ in range(100):
-        try:
-            r.ping()
-            return p
-        except redis.exceptions.ConnectionError:
-            time.sleep(0.05)
-    raise RuntimeError("redis-server did not start")
+    return start_redis(port, d, aof=True)
 
 
 @pytest.mark.skipif(shutil.which("redis-server") is None, reason="needs the redis-server binary")
 def test_jobs_end_when_redis_restarts(tmp_path):
-    port = _port()
+    port = free_port()
     url = f"redis://127.0.0.1:{port}/0"
     server = _redis(port, tmp_path)
     env = service_env_for(url, tmp_path / "art")

@@ -3,7 +3,7 @@ import pytest
 
 from services.common.camera import Intrinsics, look_at
 from services.common.errors import InvalidInputError
-from services.grounder.pointmap import depth_to_meters, masked_crop, point_map, to_world
+from services.common.geometry import depth_to_meters, masked_crop, point_map, to_world
 
 K = Intrinsics(fx=100.0, fy=100.0, cx=31.5, cy=23.5, width=64, height=48)
 

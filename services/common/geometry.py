@@ -1,7 +1,9 @@
-"""Depth images → point maps, masked RGB-D crops, camera → world transforms.
+"""Geometry every service shares: depth → point maps and normals, masked RGB-D crops, camera → world,
+oriented bounding boxes and area-uniform surface sampling.
 
-Depth comes as uint16 millimetres or float32/float64 metres; 0 or NaN marks a missing pixel. Point
-maps are (H, W, 3) float64 in the camera frame (OpenCV axes), NaN where depth is missing.
+Depth comes as uint16 millimetres or float32/float64 metres; 0 or NaN marks a missing pixel. Point maps are
+(H, W, 3) float64 in the camera frame (OpenCV axes: x right, y down, z forward), NaN where depth is missing.
+Needs scipy and trimesh (the ``geometry`` extra); the gateway and the client never import it.
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull, QhullError
 
 from services.common.camera import Intrinsics, depth_to_points, transform_points, validate_pose
 from services.common.errors import InvalidInputError
@@ -107,3 +111,76 @@ def masked_crop(
 def to_world(points_cam: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
     """(..., 3) camera-frame points → world (NaN stays NaN)."""
     return transform_points(validate_pose(T_world_camera, "T_world_camera"), points_cam)
+
+
+def point_normals(points: np.ndarray) -> np.ndarray:
+    """(H, W, 3) camera-frame point map → (H, W, 3) unit normals facing the camera (NaN where undefined),
+    from central differences of neighbouring pixels."""
+    dx = np.full_like(points, np.nan)
+    dy = np.full_like(points, np.nan)
+    dx[:, 1:-1] = points[:, 2:] - points[:, :-2]
+    dy[1:-1] = points[2:] - points[:-2]
+    n = np.cross(dx, dy)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    flip = np.einsum("hwi,hwi->hw", n, points) > 0
+    n[flip] *= -1
+    return n
+
+
+@dataclass
+class OBB:
+    """Oriented bounding box: ``center`` (3,) m, ``rotation`` (3, 3) columns = box axes, ``extents`` (3,) m
+    full side lengths, sorted descending (axis 0 longest, axis 2 shortest)."""
+
+    center: np.ndarray
+    rotation: np.ndarray
+    extents: np.ndarray
+
+    @classmethod
+    def from_points(cls, points: np.ndarray) -> OBB:
+        """Minimum-volume OBB axes (trimesh: hull faces × 2-D minimum-area rectangles) of the convex hull,
+        extents exact over all points; flat or tiny inputs fall back to a PCA box. Deterministic for a given
+        point array (the axes of near-symmetric cross-sections are inherently ambiguous)."""
+        p = np.asarray(points, dtype=np.float64)
+        try:
+            if len(p) < 4:
+                raise ValueError("too few points")
+            h = p[ConvexHull(p).vertices]
+            T, _ = trimesh.bounds.oriented_bounds(h)
+            R = np.linalg.inv(T)[:3, :3]
+        except (ValueError, RuntimeError, QhullError):
+            c0 = p.mean(axis=0)
+            _, _, vt = np.linalg.svd(p - c0, full_matrices=False)
+            R = vt.T
+        local = p @ R
+        lo, hi = local.min(0), local.max(0)
+        c, e = R @ ((lo + hi) / 2), hi - lo
+        order = np.argsort(-e, kind="stable")
+        R, e = R[:, order], e[order]
+        if np.linalg.det(R) < 0:
+            R[:, 2] *= -1
+        return cls(c, R, e)
+
+    def transformed(self, T: np.ndarray) -> OBB:
+        return OBB(transform_points(T, self.center), T[:3, :3] @ self.rotation, self.extents.copy())
+
+    def to_dict(self) -> dict:
+        return {
+            "center": self.center.tolist(),
+            "rotation": self.rotation.tolist(),
+            "extents": self.extents.tolist(),
+        }
+
+
+def sample_surface(
+    vertices: np.ndarray, faces: np.ndarray, n: int, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Area-uniform surface samples: (n, 3) points and (n,) face index, deterministic per seed."""
+    v = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    rng = np.random.default_rng(seed)
+    fi = rng.choice(len(faces), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    w = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
+    return np.einsum("ki,kic->kc", w, v[fi]), fi

@@ -1,0 +1,44 @@
+"""The project's vocabulary, written once: task types, roles, region names, job statuses, queues.
+
+Every module that needs one of these lists imports it from here (the wire schemas build their ``Literal``
+types from it too), so adding a task type or a status is one edit.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+# The five tasks with key-pose definitions (paper appendix): the planner plans these and the reasoner maps
+# every other instruction to "other".
+PLANNED_TASKS: tuple[str, ...] = ("pound", "cut", "lift", "sweep", "pour")
+TaskType = Literal["pound", "cut", "lift", "sweep", "pour", "other"]
+TASK_TYPES: tuple[str, ...] = (*PLANNED_TASKS, "other")
+
+# Task types of the scene kit's task table (scene requests name one of these).
+SCENE_TASKS: tuple[str, ...] = (
+    *PLANNED_TASKS,
+    "scoop",
+    "stir",
+    "poke",
+    "press",
+    "spread",
+    "pry",
+)
+
+# The two objects a selection names and the three regions grounded on them.
+ROLES: tuple[str, ...] = ("tool", "target")
+REGIONS: tuple[str, ...] = ("tool_grasp", "tool_function", "target_function")
+REGION_ROLE: dict[str, str] = {"tool_grasp": "tool", "tool_function": "tool", "target_function": "target"}
+
+# Job lifecycle.
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+FINAL: tuple[str, ...] = ("succeeded", "failed", "cancelled")
+STATUSES: tuple[str, ...] = ("queued", "running", *FINAL)
+
+# One Celery queue per service.
+QUEUES: tuple[str, ...] = ("reasoner", "segmenter", "reconstructor", "grounder", "planner", "simulator")
+
+
+def coarse_task(task: str) -> str:
+    """A task type as the planner and the wire schema know it: itself if planned, else ``"other"``."""
+    return task if task in PLANNED_TASKS else "other"

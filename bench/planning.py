@@ -18,10 +18,11 @@ import numpy as np
 import trimesh
 
 from services.common.errors import InvalidInputError
+from services.common.vocab import PLANNED_TASKS
 from services.planner.check import PandaModel, check_trajectory
-from services.planner.core import PLANNED_TASKS, plan_tool_use
-from services.planner.keyposes import RegionGeometry
 from services.planner.motion import MotionConfig
+from services.planner.skills import RegionGeometry
+from services.planner.tool_use import plan_tool_use
 from services.simulator.scene import sample_scene
 from services.simulator.task_table import get_task
 

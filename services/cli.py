@@ -125,10 +125,10 @@ def worker(
     if not settings.broker_url:
         _fail("GROW2_BROKER_URL is not set: a worker needs a broker (embedded mode runs no workers)")
     try:
-        celery, _ctx, store, models = worker_app(settings, qs)
+        celery, _ctx, store, info = worker_app(settings, qs)
     except Grow2Error as exc:
         _fail(str(exc))
-    beat = Heartbeat(store, qs, {"models": models, "pool": pool})
+    beat = Heartbeat(store, qs, {**info, "pool": pool})
 
     @signals.worker_ready.connect(weak=False)
     def _ready(**_: object) -> None:

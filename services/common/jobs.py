@@ -56,15 +56,38 @@ def _key(stage: str, item: str | None) -> str:
     return stage if item is None else f"{stage}/{item}"
 
 
+def stall_error(stall_after: float) -> str:
+    return f"no progress for {stall_after:.0f} s (a lost worker?)"
+
+
+class _StallRule:
+    """A job that has not progressed for ``stall_after`` seconds is failed by whichever read sees it first
+    (``get`` and ``active_count``, so the job view, the batch view, SSE and admission all agree)."""
+
+    stall_after: float | None = None
+
+    def _stalled(self, job: dict) -> bool:
+        return (
+            self.stall_after is not None
+            and job["status"] not in FINAL
+            and _now() - float(job["updated"]) > self.stall_after
+        )
+
+    def _fail_stalled(self, job_id: str) -> None:
+        self.finish(job_id, "failed", error=stall_error(self.stall_after or 0.0))  # type: ignore[attr-defined]
+
+
 def _event(kind: str, **fields: Any) -> dict:
     return {"type": kind, "time": _now(), **{k: v for k, v in fields.items() if v is not None}}
 
 
 # ----------------------------------------------------------------------------------------------- in memory
-class MemoryJobStore:
-    """Embedded mode: everything in this process, guarded by one lock."""
+class MemoryJobStore(_StallRule):
+    """Embedded mode: everything in this process, guarded by one lock. ``stall_after``: see ``_StallRule``
+    (None: never)."""
 
-    def __init__(self) -> None:
+    def __init__(self, stall_after: float | None = None) -> None:
+        self.stall_after = stall_after
         self._lock = threading.Lock()
         self._jobs: dict[str, dict] = {}
         self._out: dict[str, dict[str, Any]] = defaultdict(dict)
@@ -95,10 +118,17 @@ class MemoryJobStore:
             }
             self._events[job_id].append(_event("job", status="queued"))
 
-    def get(self, job_id: str) -> dict | None:
+    def _get(self, job_id: str) -> dict | None:
         with self._lock:
             j = self._jobs.get(job_id)
             return None if j is None else {k: v for k, v in j.items() if k != "request"}
+
+    def get(self, job_id: str) -> dict | None:
+        j = self._get(job_id)
+        if j is not None and self._stalled(j):
+            self._fail_stalled(job_id)
+            j = self._get(job_id)
+        return j
 
     def request(self, job_id: str) -> dict:
         with self._lock:
@@ -165,7 +195,14 @@ class MemoryJobStore:
 
     def active_count(self) -> int:
         with self._lock:
-            return sum(j["status"] not in FINAL for j in self._jobs.values())
+            live = [(jid, dict(j)) for jid, j in self._jobs.items() if j["status"] not in FINAL]
+        n = 0
+        for jid, j in live:
+            if self._stalled(j):
+                self._fail_stalled(jid)
+            else:
+                n += 1
+        return n
 
     def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
         with self._lock:
@@ -234,14 +271,16 @@ return 1
 """
 
 
-class RedisJobStore:
-    """Keys under ``grow2:``; job hash ``job:{id}``, outputs ``job:{id}:out``, events ``job:{id}:ev``."""
+class RedisJobStore(_StallRule):
+    """Keys under ``grow2:``; job hash ``job:{id}``, outputs ``job:{id}:out``, events ``job:{id}:ev``, the
+    set of unfinished jobs ``active``. ``stall_after``: see ``_StallRule`` (None: never)."""
 
     P = "grow2:"
 
-    def __init__(self, url: str, ttl: float = 7 * 86400.0) -> None:
+    def __init__(self, url: str, ttl: float = 7 * 86400.0, stall_after: float | None = None) -> None:
         import redis
 
+        self.stall_after = stall_after
         self.r = redis.Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5)
         self._url = url
         self._aio: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # event loop → asyncio client
@@ -278,6 +317,13 @@ class RedisJobStore:
         p.execute()
 
     def get(self, job_id: str) -> dict | None:
+        j = self._get(job_id)
+        if j is not None and self._stalled(j):
+            self._fail_stalled(job_id)
+            j = self._get(job_id)
+        return j
+
+    def _get(self, job_id: str) -> dict | None:
         raw = self.r.hgetall(self._k(job_id))
         if not raw:
             return None
@@ -368,7 +414,23 @@ class RedisJobStore:
         return [{"seq": after + i + 1, **json.loads(e)} for i, e in enumerate(raw)]
 
     def active_count(self) -> int:
-        return int(self.r.scard(f"{self.P}active"))
+        """Unfinished jobs. Applies the stall rule to each, and drops ids whose records have expired (a job
+        that never ended must not hold a slot forever)."""
+        ids = [i.decode() for i in self.r.smembers(f"{self.P}active")]
+        if not ids:
+            return 0
+        p = self.r.pipeline()
+        for i in ids:
+            p.hmget(self._k(i), "status", "updated")
+        n = 0
+        for i, (status, updated) in zip(ids, p.execute(), strict=True):
+            if status is None:
+                self.r.srem(f"{self.P}active", i)
+            elif self._stalled({"status": status.decode(), "updated": updated}):
+                self._fail_stalled(i)
+            elif status.decode() not in FINAL:
+                n += 1
+        return n
 
     def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
         rec = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors}

@@ -6,23 +6,21 @@ from __future__ import annotations
 import numpy as np
 
 from services.common.camera import Intrinsics, invert
-from services.common.geometry import point_map
 from services.common.observation import load_observation, observation_record
+from services.common.stage_io import FuseOut, ReconstructOut, RegisterOut, SegmentPartsOut, State
 from services.grounder.export import mesh_files, points_ply
 from services.grounder.registration import PROFILES, register
 from services.grounder.views import ViewConfig, render_views
 
 
-def register_and_render(ctx, state, item: str | None) -> dict:
+def register_and_render(ctx, state: State, item: str | None) -> dict:
     """``item`` = role. ICP of the mesh rendered from the observing camera to the observed points (a failed
     registration is reported and not applied), then ``options.n_views`` views around the mesh: rgb, depth,
     triangle ids and barycentrics (an ``.npz`` artifact), poses T_camera_view and their intrinsics."""
-    rec = state.items("reconstruct")[item]
-    seg = state.out("segment_objects")
-    mask = ctx.artifacts.get_arrays(seg["masks"])["masks"][seg["order"].index(rec["object"])]
+    rec = ReconstructOut.items(state)[item]
     obs = load_observation(ctx.artifacts, state)
-    pm = point_map(obs.depth, obs.intrinsics)
-    m = ctx.artifacts.get_arrays(rec["mesh"])
+    mask, pm = obs.mask(rec.object), obs.points
+    m = ctx.artifacts.get_arrays(rec.mesh)
     v, f = m["vertices"], m["faces"]
     seed = int(state.options.get("seed", 0))
     warnings = []
@@ -31,7 +29,7 @@ def register_and_render(ctx, state, item: str | None) -> dict:
     if reg.ok:
         v = v @ reg.T[:3, :3].T + reg.T[:3, 3]
     else:
-        warnings.append(f"registration of {rec['object']} not used: {reg.reason}")
+        warnings.append(f"registration of {rec.object} not used: {reg.reason}")
     up = (
         None if obs.T_world_camera is None else invert(obs.T_world_camera)[:3, :3] @ np.array([0.0, 0.0, 1.0])
     )
@@ -41,36 +39,36 @@ def register_and_render(ctx, state, item: str | None) -> dict:
         rgb=r.rgb, depth=r.depth, triangle=r.triangle, bary=r.bary, poses=np.stack(mv.poses)
     )
     files = mesh_files(v, f)
-    return {
-        "object": rec["object"],
-        "registration": reg.to_dict(),
-        "mesh": ctx.artifacts.put_arrays(vertices=v, faces=f),
-        "mesh_ply": ctx.artifacts.put(files["ply"], "application/x-ply"),
-        "mesh_glb": ctx.artifacts.put(files["glb"], "model/gltf-binary"),
-        "views": views,
-        "poses": [p.tolist() for p in mv.poses],
-        "intrinsics": mv.intrinsics.model_dump(),
-        "warnings": warnings,
-    }
+    return RegisterOut(
+        object=rec.object,
+        registration=reg.to_dict(),
+        mesh=ctx.artifacts.put_arrays(vertices=v, faces=f),
+        mesh_ply=ctx.artifacts.put(files["ply"], "application/x-ply"),
+        mesh_glb=ctx.artifacts.put(files["glb"], "model/gltf-binary"),
+        views=views,
+        poses=[p.tolist() for p in mv.poses],
+        intrinsics=mv.intrinsics.model_dump(),
+        warnings=warnings,
+    ).dump()
 
 
-def fuse(ctx, state, item: str | None) -> dict:
+def fuse(ctx, state: State, item: str | None) -> dict:
     """``item`` = region key → region summary + artifacts (``.npz`` and PLY, camera and world frame)."""
     from services.common.render import RaycastRenderer, RenderMesh, RenderResult
     from services.grounder.fusion import fuse as fuse_masks
 
-    spec = state.out("segment_parts")["regions"][item]
-    reg = state.items("register")[spec["role"]]
-    mesh = ctx.artifacts.get_arrays(reg["mesh"])
-    views = ctx.artifacts.get_arrays(reg["views"])
-    masks = ctx.artifacts.get_arrays(spec["masks"])["masks"]
+    spec = SegmentPartsOut.of(state).regions[item]
+    reg = RegisterOut.items(state)[spec.role]
+    mesh = ctx.artifacts.get_arrays(reg.mesh)
+    views = ctx.artifacts.get_arrays(reg.views)
+    masks = ctx.artifacts.get_arrays(spec.masks)["masks"]
     renderer = RaycastRenderer([RenderMesh(mesh["vertices"], mesh["faces"], 1)])
     poses = list(views["poses"])
     result = RenderResult(
-        renderer, Intrinsics(**reg["intrinsics"]), poses, views["depth"], views["triangle"], views["bary"]
+        renderer, Intrinsics(**reg.intrinsics), poses, views["depth"], views["triangle"], views["bary"]
     )
     region = fuse_masks(renderer, result, masks)
-    T = observation_record(state).get("T_world_camera")
+    T = observation_record(state).T_world_camera
     if T is not None:
         region.with_world(np.asarray(T, dtype=np.float64))
     arrays = {
@@ -81,8 +79,8 @@ def fuse(ctx, state, item: str | None) -> dict:
     if region.points_world is not None:
         arrays |= {"points_world": region.points_world, "normals_world": region.normals_world}
     out = {
-        "object": spec["object"],
-        "part": spec["part"],
+        "object": spec.object,
+        "part": spec.part,
         "points": len(region.points),
         "area_m2": region.area,
         "centroid_camera": region.centroid.tolist(),
@@ -102,4 +100,4 @@ def fuse(ctx, state, item: str | None) -> dict:
                 points_ply(region.points_world, region.normals_world), "application/x-ply"
             ),
         }
-    return out
+    return FuseOut(**out).dump()

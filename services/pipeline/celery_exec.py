@@ -20,7 +20,7 @@ from celery import Celery, chord
 
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, STAGES, State, next_stage, resolve
+from services.pipeline.graph import BY_NAME, STAGES, State, next_stage
 from services.pipeline.runner import (
     StageContext,
     StageFailedError,
@@ -172,26 +172,15 @@ class Heartbeat(threading.Thread):
 
 
 def worker_app(settings: Settings, queues: list[str]) -> tuple[Celery, StageContext, RedisJobStore, dict]:
-    """A Celery app with every task registered and the backends of ``queues`` loaded (models load once)."""
+    """A Celery app with every task registered and the backends of ``queues`` loaded (models load once).
+    Returns the heartbeat's info: ``models`` (queue → backend label) and ``capabilities``."""
     from services.common.celery_app import make_celery
+    from services.pipeline import capabilities
     from services.pipeline.runner import context_for
 
     app = make_celery(settings)
-    store = RedisJobStore(settings.broker_url, settings.job_ttl)
+    store = RedisJobStore(settings.broker_url, settings.job_ttl, stall_after=settings.stall_after)
     ctx = context_for(settings)
     register_tasks(app, ctx, store, tuple(queues))
-    models = warm(ctx, queues)
-    return app, ctx, store, models
-
-
-# Queues whose workers load a model: ``warm(ctx) -> label`` loads it and names it.
-WARMERS = {
-    "reasoner": "services.reasoner.stages:warm",
-    "segmenter": "services.segmenter.stages:warm",
-    "reconstructor": "services.reconstructor.stages:warm",
-}
-
-
-def warm(ctx: StageContext, queues: list[str]) -> dict[str, str]:
-    """Load each queue's backend now (not on the first job); returns queue → backend label."""
-    return {q: resolve(WARMERS[q])(ctx) for q in queues if q in WARMERS}
+    info = {"models": capabilities.warm(ctx, queues), "capabilities": capabilities.capabilities(queues)}
+    return app, ctx, store, info

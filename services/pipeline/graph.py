@@ -13,31 +13,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from services.common.stage_io import SegmentObjectsOut, SegmentPartsOut, State
 from services.common.vocab import QUEUES, REGIONS, ROLES
 
 __all__ = ["BY_NAME", "QUEUES", "STAGES", "Stage", "State", "next_stage", "resolve"]
-
-
-@dataclass
-class State:
-    """What a stage sees: the normalised request and the outputs of the stages before it."""
-
-    job_id: str
-    request: dict
-    outputs: dict[str, Any]
-
-    def out(self, stage: str) -> Any:
-        """Output of a single stage (KeyError if it has not run)."""
-        return self.outputs[stage]
-
-    def items(self, stage: str) -> dict[str, Any]:
-        """Outputs of a fan-out stage by item."""
-        prefix = stage + "/"
-        return {k[len(prefix) :]: v for k, v in self.outputs.items() if k.startswith(prefix)}
-
-    @property
-    def options(self) -> dict:
-        return self.request.get("options", {})
 
 
 @dataclass(frozen=True)
@@ -56,11 +35,11 @@ class Stage:
 
 
 def _objects(state: State) -> list[str]:
-    return list(state.out("segment_objects")["order"])
+    return list(SegmentObjectsOut.of(state).order)
 
 
 def _regions(state: State) -> list[str]:
-    return [k for k in REGIONS if k in state.out("segment_parts")["regions"]]
+    return [k for k in REGIONS if k in SegmentPartsOut.of(state).regions]
 
 
 def _wants_plan(state: State) -> bool:

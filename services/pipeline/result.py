@@ -7,8 +7,20 @@ from typing import Any
 import numpy as np
 
 from services.common.observation import observation_record
+from services.common.stage_io import (
+    EnumerateOut,
+    FuseOut,
+    ListPartsOut,
+    ObserveOut,
+    PlanOut,
+    ReconstructOut,
+    RegisterOut,
+    SegmentObjectsOut,
+    SegmentPartsOut,
+    SelectOut,
+    State,
+)
 from services.common.vocab import REGIONS
-from services.pipeline.graph import State
 
 
 def stage_timings(events: list[dict]) -> dict[str, float]:
@@ -31,71 +43,76 @@ def _sample(a: np.ndarray, n: int) -> list:
 
 def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
     """Everything the client asked for; arrays beyond a point sample stay artifacts (ids in the result)."""
-    outs = state.outputs
     opts = state.options
     n_sample = int(opts.get("points_per_region", 256))
     want_masks = bool(opts.get("masks", True))
     warnings: list[str] = []
-    for key in outs:
-        warnings += outs[key].get("warnings", []) if isinstance(outs[key], dict) else []
-    sel_out = outs["select"]
-    seg = outs["segment_objects"]
-    parts = state.items("list_parts")
+    for key in state.outputs:  # in the order the outputs were stored
+        out = state.outputs[key]
+        warnings += out.get("warnings", []) if isinstance(out, dict) else []
+    sel = SelectOut.of(state)
+    seg = SegmentObjectsOut.of(state)
+    parts = ListPartsOut.items(state)
+    seg_parts = SegmentPartsOut.of(state)
     objects = {}
-    for name in seg["order"]:
-        o = dict(seg["objects"][name])
+    for name in seg.order:
+        o = seg.objects[name].model_dump(mode="json")
         if not want_masks:
             o.pop("rle")
-        objects[name] = {"parts": parts.get(name, {}).get("parts", []), **o}
+        objects[name] = {"parts": parts[name].parts if name in parts else [], **o}
     regions = {}
-    for key, r in state.items("fuse").items():
-        arrays = ctx.artifacts.get_arrays(r["data"])
-        entry = {k: v for k, v in r.items() if k not in ("data", "ply_camera", "ply_world")}
+    fused = FuseOut.items(state)
+    for key in (k for k in REGIONS if k in fused):
+        r = fused[key]
+        arrays = ctx.artifacts.get_arrays(r.data)
+        entry = r.model_dump(mode="json", exclude_unset=True, exclude={"data", "ply_camera", "ply_world"})
         entry["sample_camera"] = _sample(arrays["points"], n_sample)
         if "points_world" in arrays:
             entry["sample_world"] = _sample(arrays["points_world"], n_sample)
-        entry["artifacts"] = {k: r[k] for k in ("data", "ply_camera", "ply_world") if k in r}
+        entry["artifacts"] = {
+            k: getattr(r, k) for k in ("data", "ply_camera", "ply_world") if getattr(r, k) is not None
+        }
         regions[key] = entry
-    regions = {k: regions[k] for k in REGIONS if k in regions}
-    reg = state.items("register")
-    recon = state.items("reconstruct")
-    registration = {role: {"object": r["object"], **r["registration"]} for role, r in reg.items()}
+    reg = RegisterOut.items(state)
+    recon = ReconstructOut.items(state)
+    registration = {role: {"object": r.object, **r.registration} for role, r in reg.items()}
     meshes = {
         role: {
-            "object": r["object"],
-            "backend": recon[role]["backend"],
-            "faces": recon[role]["faces"],
-            "ply": r["mesh_ply"],
-            "glb": r["mesh_glb"],
+            "object": r.object,
+            "backend": recon[role].backend,
+            "faces": recon[role].faces,
+            "ply": r.mesh_ply,
+            "glb": r.mesh_glb,
         }
         for role, r in reg.items()
     }
-    plan = outs.get("plan", {}).get("plan")
+    plan_out = PlanOut.maybe(state)
     backends = {
-        "reasoner": sel_out["backend"],
-        "objects": outs["enumerate"]["backend"],
-        "segmenter": seg["backend"],
-        "part_masks": outs["segment_parts"]["backend"],
-        "reconstructor": ", ".join(sorted({r["backend"] for r in recon.values()})),
+        "reasoner": sel.backend,
+        "objects": EnumerateOut.of(state).backend,
+        "segmenter": seg.backend,
+        "part_masks": seg_parts.backend,
+        "reconstructor": ", ".join(sorted({r.backend for r in recon.values()})),
     }
     fallback = {
-        k: seg["fallback"].get(k, 0) + outs["segment_parts"]["fallback"].get(k, 0)
-        for k in ("fired", "recovered")
+        "fired": seg.fallback.fired + seg_parts.fallback.fired,
+        "recovered": seg.fallback.recovered + seg_parts.fallback.recovered,
     }
     result = {
-        "instruction": sel_out["instruction"],
-        "selection": sel_out["selection"],
+        "instruction": sel.instruction,
+        "selection": sel.selection.model_dump(mode="json"),
         "objects": objects,
         "regions": regions,
         "registration": registration,
         "meshes": meshes,
-        "plan": plan,
+        "plan": None if plan_out is None else plan_out.plan,
         "timings": stage_timings(events),
         "backends": backends,
         "box_fallback": fallback,
         "warnings": warnings,
-        "observation": observation_record(state),
+        "observation": observation_record(state).model_dump(mode="json"),
     }
-    if "observe" in outs:
-        result["answer_key"] = outs["observe"]["answer_key"]
+    observed = ObserveOut.maybe(state)
+    if observed is not None:
+        result["answer_key"] = observed.answer_key
     return result

@@ -10,48 +10,47 @@ import numpy as np
 import trimesh
 
 from services.common.camera import transform_points
-from services.common.geometry import point_map
 from services.common.observation import load_observation
+from services.common.stage_io import FuseOut, PlanOut, RegisterOut, SelectOut, State
 from services.common.vocab import REGIONS
 
 
-def plan(ctx, state, item: str | None) -> dict:
-    from services.planner.core import PLANNED_TASKS, plan_tool_use
-    from services.planner.keyposes import RegionGeometry
+def plan(ctx, state: State, item: str | None) -> dict:
     from services.planner.motion import MotionConfig
+    from services.planner.skills import RegionGeometry, skills
+    from services.planner.tool_use import plan_tool_use
 
-    task = state.out("select")["selection"]["task_type"]
-    fused = state.items("fuse")
-    if task not in PLANNED_TASKS:
-        return {
-            "plan": None,
-            "warnings": [f"no motion plan: key poses are defined for {PLANNED_TASKS}, not {task!r}"],
-        }
+    sel = SelectOut.of(state).selection
+    task = sel.task_type
+    fused = FuseOut.items(state)
+    planned = tuple(skills())
+    if task not in planned:
+        return PlanOut(
+            plan=None, warnings=[f"no motion plan: key poses are defined for {planned}, not {task!r}"]
+        ).dump()
     if set(fused) != set(REGIONS):
-        return {
-            "plan": None,
-            "warnings": [f"no motion plan: regions {sorted(set(REGIONS) - set(fused))} missing"],
-        }
+        return PlanOut(
+            plan=None, warnings=[f"no motion plan: regions {sorted(set(REGIONS) - set(fused))} missing"]
+        ).dump()
     obs = load_observation(ctx.artifacts, state)
     if obs.T_world_camera is None:
-        return {"plan": None, "warnings": ["no motion plan: the request has no camera pose (T_world_camera)"]}
+        return PlanOut(
+            plan=None, warnings=["no motion plan: the request has no camera pose (T_world_camera)"]
+        ).dump()
     T = obs.T_world_camera
-    reg = state.items("register")
+    reg = RegisterOut.items(state)
 
     def world_mesh(role: str) -> trimesh.Trimesh:
-        m = ctx.artifacts.get_arrays(reg[role]["mesh"])
+        m = ctx.artifacts.get_arrays(reg[role].mesh)
         return trimesh.Trimesh(transform_points(T, m["vertices"]), m["faces"], process=False)
 
     geo = {}
     for key in REGIONS:
-        a = ctx.artifacts.get_arrays(fused[key]["data"])
+        a = ctx.artifacts.get_arrays(fused[key].data)
         geo[key] = RegionGeometry.from_points(a["points_world"], a["normals_world"])
-    seg = state.out("segment_objects")
-    masks = ctx.artifacts.get_arrays(seg["masks"])["masks"]
-    sel = state.out("select")["selection"]
-    pm = point_map(obs.depth, obs.intrinsics)
-    others = [masks[i] for i, n in enumerate(seg["order"]) if n not in (sel["tool"], sel["target"])]
-    cloud = transform_points(T, pm[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
+    order = obs.objects.order
+    others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
+    cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
     cloud = cloud[np.isfinite(cloud).all(axis=1)]
     timeout = float(state.options.get("plan_timeout", 20.0))
     out = plan_tool_use(
@@ -64,6 +63,5 @@ def plan(ctx, state, item: str | None) -> dict:
         motion=MotionConfig(timeout=timeout),
         point_cloud=cloud[::4],
     )
-    d = out.to_dict()
     warnings = [] if out.success else [f"planning failed: {out.failure}"]
-    return {"plan": d, "warnings": warnings}
+    return PlanOut(plan=out.to_dict(), warnings=warnings).dump()

@@ -9,15 +9,11 @@ import re
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from services.common.errors import Grow2Error
+from services.common.errors import AnswerError
 from services.common.vocab import TaskType, coarse_task
 
 FORBIDDEN_PART_WORDS = {"body", "area", "wall", "edge", "surface", "base", "upper", "interior"}
 ESTABLISHED_PART_NAMES = {"cooking surface"}
-
-
-class AnswerError(Grow2Error, ValueError):
-    """A model answer that cannot be used; the message says why (and is sent back on a re-ask)."""
 
 
 class Selection(BaseModel):
@@ -188,29 +184,3 @@ def parse_selection(text: str, object_parts: dict[str, list[str]]) -> Selection:
         task_type=coarse_task(tt),
         reasoning=text.split("***")[0].replace("reason:", "").strip()[:2000],
     )
-
-
-def parse_boxes(text: str, width: int, height: int) -> list[tuple[float, float, float, float]]:
-    """Qwen3-VL grounding answer → pixel boxes. Qwen3-VL answers ``[{"bbox_2d": [x0, y0, x1, y1], "label": …}]``
-    in 0–1000 normalised coordinates; boxes are scaled to the image, clipped, and empty ones rejected."""
-    body = _FENCE.sub("", text or "")
-    start, end = body.find("["), body.rfind("]")
-    if start < 0 or end < start:
-        raise AnswerError("no JSON list of boxes in the answer")
-    try:
-        items = json.loads(body[start : end + 1])
-    except json.JSONDecodeError as exc:
-        raise AnswerError(f"malformed JSON: {exc.msg}") from None
-    boxes = []
-    for it in items if isinstance(items, list) else []:
-        b = it.get("bbox_2d") if isinstance(it, dict) else None
-        if not (isinstance(b, list) and len(b) == 4 and all(isinstance(v, int | float) for v in b)):
-            continue
-        x0, y0, x1, y1 = (min(max(float(v), 0.0), 1000.0) for v in b)
-        x0, x1 = sorted((x0 * width / 1000.0, x1 * width / 1000.0))
-        y0, y1 = sorted((y0 * height / 1000.0, y1 * height / 1000.0))
-        if x1 - x0 >= 1.0 and y1 - y0 >= 1.0:
-            boxes.append((x0, y0, x1, y1))
-    if not boxes:
-        raise AnswerError("no valid bbox_2d in the answer")
-    return boxes

@@ -9,6 +9,7 @@ pipeline yaml of its local checkpoints).
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 from typing import Literal
 
@@ -16,6 +17,7 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from services.common.errors import InvalidInputError
+from services.reconstructor.backends import BACKENDS, ReconstructorBackend
 
 Backend = Literal["classical", "oracle", "sam3d"]
 
@@ -28,20 +30,14 @@ class ReconstructorSettings(BaseSettings):
     oracle_max_rot_deg: float = Field(0.0, ge=0, le=90)
     oracle_max_trans: float = Field(0.0, ge=0, le=0.5)
 
-    def build(self, name: str):
-        """The backend ``name`` (the oracle is built per request from the scene's truth, so None)."""
-        if name == "classical":
-            from services.reconstructor.backends.classical import ClassicalReconstructor
+    def backend_class(self, name: str) -> type:
+        if name not in BACKENDS:
+            raise InvalidInputError(
+                "options.reconstructor", f"unknown backend {name!r} (one of {', '.join(BACKENDS)})"
+            )
+        mod, _, attr = BACKENDS[name].partition(":")
+        return getattr(importlib.import_module(mod), attr)
 
-            return ClassicalReconstructor()
-        if name == "sam3d":
-            if self.sam3d_config is None:
-                raise InvalidInputError(
-                    "RECONSTRUCTOR_SAM3D_CONFIG", "the sam3d backend needs its config path"
-                )
-            from services.reconstructor.backends.sam3d import Sam3DReconstructor
-
-            return Sam3DReconstructor(str(self.sam3d_config))
-        if name == "oracle":
-            return None
-        raise InvalidInputError("options.reconstructor", f"unknown backend {name!r}")
+    def build(self, name: str) -> ReconstructorBackend:
+        """The backend ``name`` (imports only its module)."""
+        return self.backend_class(name).from_settings(self)

@@ -2,19 +2,33 @@
 
 ``backend``: ``oracle`` (embedded default: the scene kit's label images and true part labels rendered in
 each view; scene-kit requests only) or ``sam3`` (transformers ``Sam3Model`` from the local ``model_dir``).
-``fallback``: ask the reasoner's VLM for boxes when a text prompt finds nothing (needs a VLM that answers
-box prompts, such as the local Qwen3-VL).
+``fallback``: when a text prompt finds nothing, ask a VLM for boxes and prompt with them. That VLM is the
+segmenter's own (``SEGMENTER_VLM_BACKEND`` = ``qwen3vl`` with ``SEGMENTER_VLM_MODEL_DIR``, or ``openai``
+with ``SEGMENTER_VLM_URL`` / ``SEGMENTER_VLM_MODEL``); it must answer Qwen3-VL's ``bbox_2d`` format.
+Unset (``none``): no fallback.
 """
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from services.common.errors import InvalidInputError
+from services.common.chat.config import ChatSettings
+from services.segmenter.backends import BACKENDS
+from services.segmenter.backends.base import SegmenterBackend
+
+
+class BoxVLMSettings(ChatSettings):
+    """The box fallback's VLM (env prefix ``SEGMENTER_VLM_``)."""
+
+    model_config = SettingsConfigDict(env_prefix="SEGMENTER_VLM_", extra="ignore")
+
+    backend: Literal["none", "openai", "qwen3vl"] = "none"
+    max_new_tokens: int = Field(256, ge=1)
 
 
 class SegmenterSettings(BaseSettings):
@@ -33,12 +47,10 @@ class SegmenterSettings(BaseSettings):
             f"sam3 ({Path(str(self.model_dir)).name})" if self.backend == "sam3" else "oracle (scene labels)"
         )
 
-    def build(self):
-        """The SAM3 segmenter (None for ``oracle``, which is built per request from the scene's labels)."""
-        if self.backend != "sam3":
-            return None
-        if self.model_dir is None:
-            raise InvalidInputError("SEGMENTER_MODEL_DIR", "the sam3 backend needs a local model folder")
-        from services.segmenter.backends.sam3 import Sam3Segmenter
+    def backend_class(self) -> type:
+        mod, _, name = BACKENDS[self.backend].partition(":")
+        return getattr(importlib.import_module(mod), name)
 
-        return Sam3Segmenter(self.model_dir, self.device, self.score_threshold, self.mask_threshold)
+    def build(self) -> SegmenterBackend:
+        """The backend this server's settings name (imports only its module)."""
+        return self.backend_class().from_settings(self)

@@ -1,65 +1,77 @@
 """The segmenter service's stages: one mask per named object, then the selected parts in every rendered
-view (all views × parts in one batched call, VLM boxes where text finds nothing)."""
+view (all views × parts in one batched call, VLM boxes where text finds nothing). Thin shells over the
+:class:`~services.segmenter.backends.base.SegmenterBackend` the settings pick."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from services.common.errors import InvalidInputError
-from services.common.observation import load_observation, rle_encode, truth
-from services.common.vocab import REGIONS
-from services.segmenter.config import SegmenterSettings
+from services.common.observation import load_observation, rle_encode
+from services.common.stage_io import (
+    EnumerateOut,
+    FallbackCounts,
+    ObjectEntry,
+    PartMasks,
+    RegisterOut,
+    SegmentObjectsOut,
+    SegmentPartsOut,
+    SelectionRecord,
+    SelectOut,
+    State,
+)
+from services.common.vocab import REGION_ROLE, REGIONS
+from services.segmenter.backends.base import SegmenterBackend, ViewGroup
+from services.segmenter.config import BoxVLMSettings, SegmenterSettings
 from services.segmenter.fallback import FallbackStats, segment_with_fallback
 
 
-def _sam3(ctx):
+def _backend(ctx) -> tuple[SegmenterSettings, SegmenterBackend]:
     cfg = SegmenterSettings()
     return cfg, ctx.cached(f"segmenter:{cfg.model_dump_json()}", cfg.build)
 
 
-def _ask_boxes(ctx):
-    """The reasoner's VLM box answer, when that VLM has one (local Qwen3-VL)."""
-    from services.reasoner.stages import _vlm
+def _ask_boxes(ctx, cfg: SegmenterSettings):
+    """The box fallback's question (``ask(image, prompt) -> boxes``), when enabled and a VLM is configured."""
+    if not cfg.fallback:
+        return None
+    vlm_cfg = BoxVLMSettings()
+    vlm = ctx.cached(f"segmenter-vlm:{vlm_cfg.model_dump_json()}", vlm_cfg.build_chat)
+    if vlm is None:
+        return None
+    from services.common.chat.boxes import ask_boxes
 
-    _, vlm = _vlm(ctx)
-    return getattr(vlm, "ask_boxes", None)
+    return lambda image, part: ask_boxes(vlm, image, part)
 
 
 def warm(ctx) -> str:
-    """Load SAM3 at worker start (nothing for the oracle); returns the backend's label."""
-    cfg, _ = _sam3(ctx)
-    return cfg.label
+    """Load the segmenter (and the box fallback's VLM) at worker start; returns the backend's label."""
+    cfg, seg = _backend(ctx)
+    _ask_boxes(ctx, cfg)
+    return seg.label
 
 
-def segment_objects(ctx, state, item: str | None) -> dict:
+def capabilities() -> dict[str, bool]:
+    """``segment_images``: this worker's backend segments uploaded images (not only scene-kit scenes)."""
+    return {"segment_images": bool(SegmenterSettings().backend_class().serves_images)}
+
+
+def segment_objects(ctx, state: State, item: str | None) -> dict:
     """Object names → one (H, W) mask each; objects not found are dropped with a warning."""
-    cfg, sam = _sam3(ctx)
-    names = state.out("enumerate")["names"]
+    cfg, backend = _backend(ctx)
+    names = EnumerateOut.of(state).names
     obs = load_observation(ctx.artifacts, state)
-    warnings: list[str] = []
+    seg = backend.for_observation(obs)
+    st = FallbackStats()
+    out = segment_with_fallback(
+        seg, [obs.rgb] * len(names), list(names), _ask_boxes(ctx, cfg), cfg.score_threshold, st
+    )
     found: dict[str, tuple[np.ndarray, float]] = {}
-    fallback = {"fired": 0, "recovered": 0}
-    if sam is None:
-        t = truth(state)
-        if t is None:
-            raise InvalidInputError("observation", "the oracle segmenter needs a scene-kit scene")
-        inst = ctx.artifacts.get_arrays(t["labels"])["instance"]
-        for o in t["objects"]:
-            m = inst == o["instance_id"]
-            if m.any() and o["name"] in names:
-                found.setdefault(o["name"], (m, 1.0))
-    else:
-        st = FallbackStats()
-        ask = _ask_boxes(ctx) if cfg.fallback else None
-        out = segment_with_fallback(sam, [obs.rgb] * len(names), list(names), ask, cfg.score_threshold, st)
-        for name, good in zip(names, out, strict=True):
-            if good:
-                best = max(good, key=lambda i: i.score)
-                found[name] = (best.mask, best.score)
-        fallback = {"fired": st.fired, "recovered": st.recovered}
-    for n in names:
-        if n not in found:
-            warnings.append(f"no mask for {n!r}; it is not a candidate")
+    for name, good in zip(names, out, strict=True):
+        if good:
+            best = max(good, key=lambda i: i.score)
+            found[name] = (best.mask, best.score)
+    warnings = [f"no mask for {n!r}; it is not a candidate" for n in names if n not in found]
     order = [n for n in names if n in found]
     if not order:
         raise InvalidInputError("observation", f"none of the named objects {names} could be segmented")
@@ -67,101 +79,72 @@ def segment_objects(ctx, state, item: str | None) -> dict:
     objects = {}
     for n, m in zip(order, masks, strict=True):
         ys, xs = np.nonzero(m)
-        objects[n] = {
-            "score": found[n][1],
-            "pixels": int(m.sum()),
-            "box": [int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
-            "rle": rle_encode(m),
-        }
-    return {
-        "order": order,
-        "objects": objects,
-        "masks": ctx.artifacts.put_arrays(masks=masks),
-        "backend": cfg.label,
-        "fallback": fallback,
-        "warnings": warnings,
-    }
+        objects[n] = ObjectEntry(
+            score=found[n][1],
+            pixels=int(m.sum()),
+            box=[int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
+            rle=rle_encode(m),
+        )
+    return SegmentObjectsOut(
+        order=order,
+        objects=objects,
+        masks=ctx.artifacts.put_arrays(masks=masks),
+        backend=backend.label,
+        fallback=FallbackCounts(fired=st.fired, recovered=st.recovered),
+        warnings=warnings,
+    ).dump()
 
 
-def region_specs(selection: dict) -> dict[str, tuple[str, str, str]]:
+def region_specs(selection: SelectionRecord) -> dict[str, tuple[str, str, str]]:
     """Region key → (role, object name, part name)."""
     s = selection
-    return {
-        "tool_grasp": ("tool", s["tool"], s["grasp_part"]),
-        "tool_function": ("tool", s["tool"], s["function_part"]),
-        "target_function": ("target", s["target"], s["target_part"]),
-    }
+    part = {"tool_grasp": s.grasp_part, "tool_function": s.function_part, "target_function": s.target_part}
+    return {k: (REGION_ROLE[k], s.tool if REGION_ROLE[k] == "tool" else s.target, part[k]) for k in REGIONS}
 
 
-def _oracle_part_masks(ctx, state, name: str, part: str, views: dict) -> np.ndarray | None:
-    """The object's true part labels rendered at the view poses (camera frame), where the grounded mesh is
-    seen. None when the scene's labels have no such part."""
-    from services.common.camera import Intrinsics
-    from services.common.render import RaycastRenderer, RenderMesh
-
-    t = truth(state)
-    k = next(i for i, o in enumerate(t["objects"]) if o["name"] == name)
-    o = t["objects"][k]
-    whole = part == name
-    if not whole and part not in o["parts"]:
-        return None
-    m = ctx.artifacts.get_arrays(t["meshes"])
-    r = RaycastRenderer([RenderMesh(m[f"v{k}"], m[f"f{k}"], 1, None, m[f"p{k}"] + 1)])
-    res = r.render(Intrinsics(**views["intrinsics"]), [np.asarray(p) for p in views["poses"]])
-    return res.hit if whole else res.part == o["parts"].index(part) + 1
-
-
-def segment_parts(ctx, state, item: str | None) -> dict:
+def segment_parts(ctx, state: State, item: str | None) -> dict:
     """The three selected parts in every view of their object: (K, H, W) masks per region."""
-    cfg, sam = _sam3(ctx)
-    sel = state.out("select")["selection"]
-    specs = region_specs(sel)
-    reg = state.items("register")
-    warnings: list[str] = []
-    views = {role: ctx.artifacts.get_arrays(reg[role]["views"]) for role in ("tool", "target")}
+    cfg, backend = _backend(ctx)
+    specs = region_specs(SelectOut.of(state).selection)
+    reg = RegisterOut.items(state)
+    views = {role: ctx.artifacts.get_arrays(r.views) for role, r in reg.items()}
+    images, prompts, owner, groups = [], [], [], []
     masks: dict[str, np.ndarray] = {}
-    fallback = {"fired": 0, "recovered": 0}
-    if sam is None:
-        if truth(state) is None:
-            raise InvalidInputError("observation", "the oracle segmenter needs a scene-kit scene")
-        for key, (role, name, part) in specs.items():
-            lab = _oracle_part_masks(ctx, state, name, part, reg[role])
-            if lab is None:
-                warnings.append(f"{key}: {name} has no part {part!r} in the scene's labels")
-                continue
-            masks[key] = lab & (views[role]["triangle"] >= 0)
-    else:
-        images, prompts, owner = [], [], []
-        for key, (role, name, part) in specs.items():
-            prompt = name if part == name else f"{name} {part}"
-            for k, img in enumerate(views[role]["rgb"]):
-                images.append(img)
-                prompts.append(prompt)
-                owner.append((key, k))
-            masks[key] = np.zeros(views[role]["triangle"].shape, bool)
-        # All views × parts in one batched call; VLM boxes for the images where text finds nothing.
-        st = FallbackStats()
-        ask = _ask_boxes(ctx) if cfg.fallback else None
-        out = segment_with_fallback(sam, images, prompts, ask, cfg.score_threshold, st)
-        for (key, k), good in zip(owner, out, strict=True):
-            if good:
-                masks[key][k] = np.logical_or.reduce([i.mask for i in good])
-        fallback = {"fired": st.fired, "recovered": st.recovered}
-        for key in list(masks):
-            role = specs[key][0]
-            masks[key] &= views[role]["triangle"] >= 0
-            if not masks[key].any():
-                warnings.append(f"{key}: {specs[key][2]!r} found in no view")
-                del masks[key]
+    for key, (role, name, part) in specs.items():
+        groups.append(ViewGroup(name, views[role]["poses"], reg[role].intrinsics))
+        prompt = name if part == name else f"{name} {part}"
+        for k, img in enumerate(views[role]["rgb"]):
+            images.append(img)
+            prompts.append(prompt)
+            owner.append((key, k))
+        masks[key] = np.zeros(views[role]["triangle"].shape, bool)
+    seg = backend.for_views(load_observation(ctx.artifacts, state), groups)
+    # All views × parts in one batched call; VLM boxes for the images where text finds nothing.
+    st = FallbackStats()
+    out = segment_with_fallback(seg, images, prompts, _ask_boxes(ctx, cfg), cfg.score_threshold, st)
+    for (key, k), good in zip(owner, out, strict=True):
+        if good:
+            masks[key][k] = np.logical_or.reduce([i.mask for i in good])
+    warnings = []
+    for key in list(masks):
+        masks[key] &= views[specs[key][0]]["triangle"] >= 0  # only where the grounded mesh is seen
+        if not masks[key].any():
+            warnings.append(f"{key}: {specs[key][2]!r} found in no view")
+            del masks[key]
     regions = {
-        key: {
-            "role": specs[key][0],
-            "object": specs[key][1],
-            "part": specs[key][2],
-            "masks": ctx.artifacts.put_arrays(masks=masks[key]),
-            "views_with_mask": int(masks[key].any(axis=(1, 2)).sum()),
-        }
+        key: PartMasks(
+            role=specs[key][0],
+            object=specs[key][1],
+            part=specs[key][2],
+            masks=ctx.artifacts.put_arrays(masks=masks[key]),
+            views_with_mask=int(masks[key].any(axis=(1, 2)).sum()),
+        )
         for key in REGIONS
         if key in masks
     }
-    return {"regions": regions, "backend": cfg.label, "fallback": fallback, "warnings": warnings}
+    return SegmentPartsOut(
+        regions=regions,
+        backend=backend.label,
+        fallback=FallbackCounts(fired=st.fired, recovered=st.recovered),
+        warnings=warnings,
+    ).dump()

@@ -18,6 +18,7 @@ import numpy as np
 from services.common.camera import invert, transform_points
 from services.common.errors import InvalidInputError
 from services.common.images import png_bytes
+from services.common.stage_io import ObservationRecord, ObserveOut, SceneTruthRecord, State, TruthObject
 from services.simulator.scene import Scene, sample_scene
 
 
@@ -82,7 +83,7 @@ def _from_sample(ref: dict) -> dict:
     }
 
 
-def observe(ctx, state, item: str | None) -> dict:
+def observe(ctx, state: State, item: str | None) -> dict:
     """Scene ref → observation + ground truth (artifact ids). Frames: meshes in the camera frame."""
     ref = state.request["scene"]
     s = _from_folder(ctx, ref) if "archive" in ref else _from_sample(ref)
@@ -104,14 +105,16 @@ def observe(ctx, state, item: str | None) -> dict:
                 "part_ids": list(part_ids),
             }
         )
-    return {
-        "observation": {
-            "arrays": arrays,
-            "rgb_png": ctx.artifacts.put(png_bytes(s["rgb"]), "image/png"),
-            "intrinsics": s["K"].model_dump(),
-            "T_world_camera": s["T_wc"].tolist(),
-        },
-        "instruction": s["instruction"],
-        "answer_key": s["answer_key"],
-        "truth": {"labels": labels, "meshes": ctx.artifacts.put_arrays(**meshes), "objects": objects},
-    }
+    return ObserveOut(
+        observation=ObservationRecord(
+            arrays=arrays,
+            rgb_png=ctx.artifacts.put(png_bytes(s["rgb"]), "image/png"),
+            intrinsics=s["K"].model_dump(),
+            T_world_camera=s["T_wc"].tolist(),
+        ),
+        instruction=s["instruction"],
+        answer_key=s["answer_key"],
+        truth=SceneTruthRecord(
+            labels=labels, meshes=ctx.artifacts.put_arrays(**meshes), objects=[TruthObject(**o) for o in objects]
+        ),
+    ).dump()

@@ -1,6 +1,6 @@
 import pytest
 
-from services.planner.keyposes import RegionGeometry
+from services.planner.skills import RegionGeometry
 from services.simulator.objects import build_object
 from services.simulator.scene import rot_z, translation
 

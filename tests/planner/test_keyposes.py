@@ -3,7 +3,9 @@ import pytest
 
 from services.common.errors import InvalidInputError
 from services.planner.config import KeyPoseSettings
-from services.planner.keyposes import cutting_vector, insertion_vector, key_poses, socket_vector
+from services.planner.skills import key_poses
+from services.planner.skills.cut import cutting_vector
+from services.planner.skills.lift import insertion_vector, socket_vector
 
 S = KeyPoseSettings()
 DEG = 1.0  # tolerance on alignments, degrees
@@ -135,7 +137,18 @@ def test_variants_resample_ambiguities(region):
 def test_unknown_task_and_bad_regions():
     with pytest.raises(InvalidInputError, match="task"):
         key_poses("juggle", None, None, None)
-    from services.planner.keyposes import RegionGeometry
+    from services.planner.skills import RegionGeometry
 
     with pytest.raises(InvalidInputError, match=r"region\.points"):
         RegionGeometry.from_points(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def test_the_planner_task_list_is_the_skill_registry():
+    from services.common.vocab import PLANNED_TASKS
+    from services.planner.skills import skill, skills
+
+    assert sorted(skills()) == sorted(PLANNED_TASKS)
+    with pytest.raises(ValueError, match="registered twice"):
+        skill("pound")(lambda inp: None)
+    with pytest.raises(InvalidInputError, match="no key poses for task 'stir'"):
+        key_poses("stir", *(None,) * 3)

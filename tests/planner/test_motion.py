@@ -4,9 +4,9 @@ import trimesh
 
 from services.common.errors import InvalidInputError
 from services.planner.check import PandaModel, check_trajectory, pose_error
-from services.planner.core import plan_tool_use
-from services.planner.keyposes import RegionGeometry
 from services.planner.motion import HOME
+from services.planner.skills import RegionGeometry
+from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object
 from services.simulator.scene import rot_z, translation
 

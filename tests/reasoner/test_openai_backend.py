@@ -7,9 +7,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from services.reasoner.backends.base import BackendError
-from services.reasoner.backends.openai_compat import OpenAICompatible
-from services.reasoner.core import ReasonerError, select_tool
+from services.common.chat.openai_compat import OpenAICompatible
+from services.common.errors import BackendError
+from services.reasoner.questions import ReasonerError, select_tool
 
 PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 16
 PARTS = {"cake": ["frosting", "sponge"], "plate": ["rim", "well"], "book": ["cover", "spine", "pages"]}

@@ -8,9 +8,9 @@ from PIL import Image
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchvision")
-from services.reasoner.backends.qwen3vl import Qwen3VL  # noqa: E402
-from services.reasoner.core import ReasonerError, select_tool  # noqa: E402
+from services.common.chat.qwen3vl import Qwen3VL  # noqa: E402
 from services.reasoner.parsing import AnswerError  # noqa: E402
+from services.reasoner.questions import ReasonerError, select_tool  # noqa: E402
 from tests.tiny_models import build_tiny_qwen3vl  # noqa: E402
 
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from services.common.errors import InvalidInputError
-from services.reasoner.parsing import AnswerError, parse_boxes
+from services.common.chat.boxes import parse_boxes
+from services.common.errors import AnswerError, InvalidInputError
 from services.segmenter.backends.base import Instance
 from services.segmenter.backends.oracle import OracleSegmenter
 from services.segmenter.fallback import FallbackStats, segment_with_fallback

@@ -10,13 +10,12 @@ import time
 import pytest
 
 from services.common.jobs import MemoryJobStore, RedisJobStore
-from tests.service.conftest import REDIS
 
 
 @pytest.mark.integration
 @pytest.mark.parametrize("kind", ["memory", "redis"])
 def test_await_final_wakes_on_the_final_write_and_times_out_otherwise(service_env, kind):
-    store = MemoryJobStore() if kind == "memory" else RedisJobStore(REDIS)
+    store = MemoryJobStore() if kind == "memory" else RedisJobStore(service_env["GROW2_BROKER_URL"])
     store.create("a", {"x": 1})
     store.create("b", {"x": 2})
 
@@ -39,3 +38,38 @@ def test_await_final_wakes_on_the_final_write_and_times_out_otherwise(service_en
     assert again < 1.0
     assert 0.35 <= timed_out < 5.0
     assert store.get("a")["status"] == "succeeded" and store.get("b")["status"] == "queued"
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("kind", ["memory", "redis"])
+def test_the_stall_rule_applies_on_every_read_path(service_env, kind):
+    """A job with no progress for ``stall_after`` s is failed by the first read that sees it — a job read or
+    the admission count — exactly once; a job that progresses is not."""
+    url = service_env["GROW2_BROKER_URL"]
+    store = MemoryJobStore(stall_after=0.3) if kind == "memory" else RedisJobStore(url, stall_after=0.3)
+    for j in ("seen-by-get", "seen-by-count", "alive"):
+        store.create(j, {})
+    assert store.active_count() == 3
+    time.sleep(0.45)
+    store.stage_start("alive", "enumerate", None)
+    job = store.get("seen-by-get")
+    assert job["status"] == "failed" and "no progress for 0 s" in job["error"]
+    assert store.active_count() == 1  # "seen-by-count" failed by the count itself; "alive" progressed
+    job = store.get("seen-by-count")
+    assert job["status"] == "failed" and "lost worker" in job["error"]
+    finals = [e for e in store.events("seen-by-count") if e["type"] == "job" and e["status"] == "failed"]
+    assert len(finals) == 1
+    assert store.get("alive")["status"] == "running"
+
+
+@pytest.mark.integration
+def test_an_expired_job_record_frees_its_active_slot(service_env):
+    import redis
+
+    url = service_env["GROW2_BROKER_URL"]
+    store = RedisJobStore(url)
+    store.create("gone", {})
+    store.create("kept", {})
+    redis.Redis.from_url(url).delete(store._k("gone"))  # what the TTL does to a job that never ended
+    assert store.active_count() == 1
+    assert not redis.Redis.from_url(url).sismember(f"{store.P}active", "gone")

@@ -33,6 +33,7 @@ def model_env(tmp_path_factory):
         "REASONER_MAX_REASKS": "1",
         "SEGMENTER_BACKEND": "sam3",
         "SEGMENTER_MODEL_DIR": str(build_tiny_sam3(tmp_path_factory.mktemp("sam3"))),
+        "SEGMENTER_VLM_BACKEND": "none",
     }
 
 
@@ -43,14 +44,14 @@ def _b64_png(a: np.ndarray) -> str:
 
 
 def test_tiny_models_load_in_workers_and_their_noise_fails_the_job_with_a_reason(
-    service_env, workers, model_env, monkeypatch
+    service_env, workers, model_env
 ):
     from services.simulator.scene import sample_scene
 
     workers.start(ALL, "models", extra_env=model_env)
     workers.wait_ready(ALL.split(","), timeout=240)
-    for k, v in model_env.items():  # the gateway checks the same settings before it accepts images
-        monkeypatch.setenv(k, v)
+    # The gateway's own environment has no model settings: it accepts the image because the workers'
+    # heartbeats report a VLM and SAM3.
     client = gateway_for(service_env)
     ready = client.get("/readyz").json()
     assert ready["ready"], ready

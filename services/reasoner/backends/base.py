@@ -1,20 +1,34 @@
-"""The chat-backend Protocol every VLM backend implements."""
+"""The reasoner Protocol: the paper's stages 1, 3 and 4 (name the objects, list an object's parts, select the
+tool, target and parts) over one observation."""
 
 from __future__ import annotations
 
 from typing import Protocol
 
-from services.common.errors import Grow2Error
+from services.common.observation import Observation
+from services.reasoner.parsing import Selection
 
 
-class BackendError(Grow2Error, RuntimeError):
-    """The model endpoint failed (after retries for transient errors); the message says how."""
+class Reasoner(Protocol):
+    """``label`` names the backend in results; ``objects_label`` names what named the objects (a VLM, or
+    the scene's labels for the knowledge reasoner). Every answer is validated before it is returned; a
+    backend that cannot serve a request raises ``InvalidInputError`` naming the field."""
 
+    label: str
+    objects_label: str
 
-class ChatBackend(Protocol):
-    """``chat(system, user, images) → the assistant's text``; images are PNG/JPEG bytes, sent before the text."""
+    def enumerate_objects(self, obs: Observation) -> list[str]:
+        """Names of the objects in the observation (unique, in a stable order)."""
+        ...
 
-    name: str
-    model: str
+    def list_parts(self, obs: Observation, name: str) -> list[str]:
+        """Part names of object ``name`` (its mask is ``obs.mask(name)``)."""
+        ...
 
-    def chat(self, system: str, user: str, images: list[bytes] | None = None) -> str: ...
+    def warm(self) -> None:
+        """Load whatever loads lazily (called once at worker start)."""
+        ...
+
+    def select(self, obs: Observation, instruction: str, parts: dict[str, list[str]]) -> Selection:
+        """Tool, target and parts for ``instruction`` among the candidates ``parts`` (name → part names)."""
+        ...

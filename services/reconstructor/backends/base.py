@@ -1,9 +1,10 @@
-"""The reconstructor Protocol and its result type."""
+"""The reconstructor Protocols (``Reconstructor``; the ``ReconstructorBackend`` settings build) and the result
+type."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,3 +59,15 @@ class Reconstructor(Protocol):
     def reconstruct(
         self, rgb: np.ndarray, point_map: np.ndarray, mask: np.ndarray, intrinsics: Intrinsics, seed: int = 0
     ) -> Reconstruction: ...
+
+
+class ReconstructorBackend(Protocol):
+    """What the settings build: binds a :class:`Reconstructor` to an observation. Models return themselves;
+    the oracle builds one from the scene's truth. ``serves_images``: works on uploaded images."""
+
+    name: str
+    serves_images: bool
+
+    def for_observation(self, obs: Any) -> Reconstructor:
+        """The reconstructor for this observation (a :class:`~services.common.observation.Observation`)."""
+        ...

@@ -25,6 +25,14 @@ from services.reconstructor.backends.base import Reconstruction
 
 class ClassicalReconstructor:
     name = "classical"
+    serves_images = True
+
+    @classmethod
+    def from_settings(cls, cfg) -> ClassicalReconstructor:
+        return cls()
+
+    def for_observation(self, obs) -> ClassicalReconstructor:
+        return self
 
     def __init__(
         self,

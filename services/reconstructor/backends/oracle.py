@@ -84,3 +84,30 @@ class OracleReconstructor:
             v = transform_points(P, v)
             meta["perturbation"] = P.tolist()
         return Reconstruction(v, faces, self.name, meta, np.asarray(face_part), list(names))
+
+
+class OracleBackend:
+    """The ``oracle`` reconstructor backend: an :class:`OracleReconstructor` over a scene-kit scene's true
+    meshes (stored in the camera frame, so its world is the camera: T_world_camera = I), perturbed by at most
+    ``max_rot_deg`` / ``max_trans`` (settings). Uploaded images have no truth (``serves_images = False``)."""
+
+    name = "oracle"
+    serves_images = False
+
+    def __init__(self, max_rot_deg: float = 0.0, max_trans: float = 0.0) -> None:
+        self.max_rot_deg, self.max_trans = max_rot_deg, max_trans
+
+    @classmethod
+    def from_settings(cls, cfg) -> OracleBackend:
+        return cls(cfg.oracle_max_rot_deg, cfg.oracle_max_trans)
+
+    def for_observation(self, obs) -> OracleReconstructor:
+        t = obs.truth
+        if t is None:
+            raise InvalidInputError("options.reconstructor", "the oracle reconstructor needs a scene-kit scene")
+        inst = t.labels["instance"]
+        objects = {}
+        for k, o in enumerate(t.objects):
+            v, f, p = t.mesh(k)
+            objects[o.instance_id] = (v, f, p, o.parts, np.eye(4))
+        return OracleReconstructor(objects, inst, np.eye(4), self.max_rot_deg, self.max_trans)

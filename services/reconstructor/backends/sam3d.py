@@ -77,6 +77,16 @@ class Sam3DReconstructor:
     """Runs SAM 3D Objects from a local config; import-guarded (the package exists only on GPU servers)."""
 
     name = "sam3d"
+    serves_images = True
+
+    @classmethod
+    def from_settings(cls, cfg) -> Sam3DReconstructor:
+        if cfg.sam3d_config is None:
+            raise InvalidInputError("RECONSTRUCTOR_SAM3D_CONFIG", "the sam3d backend needs its config path")
+        return cls(str(cfg.sam3d_config))
+
+    def for_observation(self, obs) -> Sam3DReconstructor:
+        return self
 
     def __init__(self, config_path: str, compile: bool = False) -> None:
         try:

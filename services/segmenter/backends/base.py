@@ -1,13 +1,14 @@
-"""The segmenter Protocol and its result type."""
+"""The segmenter Protocols (a batched ``Segmenter``; the ``SegmenterBackend`` settings build) and the result type."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from services.common.errors import InvalidInputError
+from services.common.observation import Observation
 
 Box = tuple[float, float, float, float]  # x0, y0, x1, y1 in pixels (x1, y1 exclusive)
 
@@ -47,6 +48,35 @@ class Segmenter(Protocol):
         text: str | list[str | None] | None = None,
         boxes: list[list[Box]] | None = None,
     ) -> list[list[Instance]]: ...
+
+
+@dataclass
+class ViewGroup:
+    """K rendered views of one object (the grounder's ``register`` output): ``poses`` (K, 4, 4)
+    T_camera_view, ``intrinsics`` of the views (an ``Intrinsics`` dict)."""
+
+    object: str
+    poses: Any
+    intrinsics: dict
+
+
+class SegmenterBackend(Protocol):
+    """What the settings build (``SEGMENTER_BACKEND``): binds a :class:`Segmenter` to what it segments.
+    A model (SAM3) returns itself; the oracle builds one from the scene's truth. ``serves_images``: whether
+    it segments uploaded images (not only scene-kit scenes). Stages call these and never ask which
+    backend they have."""
+
+    name: str
+    label: str
+    serves_images: bool
+
+    def for_observation(self, obs: Observation) -> Segmenter:
+        """The segmenter for (copies of) the observation's RGB image."""
+        ...
+
+    def for_views(self, obs: Observation, groups: list[ViewGroup]) -> Segmenter:
+        """The segmenter for rendered views: the groups' images, concatenated in order."""
+        ...
 
 
 def per_image(value: str | list[str | None] | None, n: int, field: str) -> list[str | None]:

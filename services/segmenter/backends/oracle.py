@@ -8,8 +8,10 @@ import re
 
 import numpy as np
 
+from services.common.camera import Intrinsics
 from services.common.errors import InvalidInputError
-from services.segmenter.backends.base import Box, Instance, per_image
+from services.common.observation import Observation, SceneTruth
+from services.segmenter.backends.base import Box, Instance, ViewGroup, per_image
 
 
 def _key(text: str) -> str:
@@ -18,14 +20,18 @@ def _key(text: str) -> str:
 
 class OracleSegmenter:
     """``labels[i]`` is image i's (H, W) integer label map; ``vocabulary`` maps a prompt (an object name, a
-    part name, or "object part") to the label ids it denotes."""
+    part name, or "object part") to the label ids it denotes. ``broadcast``: one label map for any number of
+    copies of the same image."""
 
     name = "oracle"
     oracle = True
 
-    def __init__(self, labels: list[np.ndarray], vocabulary: dict[str, list[int]]) -> None:
+    def __init__(
+        self, labels: list[np.ndarray], vocabulary: dict[str, list[int]], broadcast: bool = False
+    ) -> None:
         self.labels = [np.asarray(lab) for lab in labels]
         self.vocabulary = {_key(k): list(v) for k, v in vocabulary.items()}
+        self.broadcast = broadcast and len(self.labels) == 1
 
     def segment(
         self,
@@ -33,13 +39,14 @@ class OracleSegmenter:
         text: str | list[str | None] | None = None,
         boxes: list[list[Box]] | None = None,
     ) -> list[list[Instance]]:
-        if len(images) != len(self.labels):
+        labels = self.labels * len(images) if self.broadcast else self.labels
+        if len(images) != len(labels):
             raise InvalidInputError(
-                "images", f"expected {len(self.labels)} images (one per label map), got {len(images)}"
+                "images", f"expected {len(labels)} images (one per label map), got {len(images)}"
             )
         prompts = per_image(text, len(images), "text")
         out: list[list[Instance]] = []
-        for i, (img, lab, prompt) in enumerate(zip(images, self.labels, prompts, strict=True)):
+        for i, (img, lab, prompt) in enumerate(zip(images, labels, prompts, strict=True)):
             if np.asarray(img).shape[:2] != lab.shape:
                 raise InvalidInputError(
                     "images", f"image {i} is {np.asarray(img).shape[:2]}, labels are {lab.shape}"
@@ -73,3 +80,54 @@ class OracleSegmenter:
             for p in o["parts"]:
                 part_vocab.setdefault(f"{o['name']} {p['name']}", []).append(p["part_id"])
         return cls([instance], objects), cls([parts], part_vocab)
+
+
+class OracleBackend:
+    """The ``oracle`` segmenter backend: binds an :class:`OracleSegmenter` to a scene-kit scene's truth — its
+    instance labels for the observation, its true part labels rendered at the grounder's view poses for the
+    views. Uploaded images have no truth, so it refuses them (``serves_images = False``)."""
+
+    name = "oracle"
+    label = "oracle (scene labels)"
+    serves_images = False
+
+    @classmethod
+    def from_settings(cls, cfg) -> OracleBackend:
+        return cls()
+
+    @staticmethod
+    def _truth(obs: Observation) -> SceneTruth:
+        if obs.truth is None:
+            raise InvalidInputError("observation", "the oracle segmenter needs a scene-kit scene")
+        return obs.truth
+
+    def for_observation(self, obs: Observation) -> OracleSegmenter:
+        """Object masks from the scene's instance labels (any number of copies of the observation)."""
+        t = self._truth(obs)
+        vocab: dict[str, list[int]] = {}
+        for o in t.objects:
+            vocab.setdefault(o.name, [o.instance_id])
+        return OracleSegmenter([t.labels["instance"]], vocab, broadcast=True)
+
+    def for_views(self, obs: Observation, groups: list[ViewGroup]) -> OracleSegmenter:
+        """Part masks in rendered views: each group's object's true part labels rendered at its view poses
+        (label = part index + 1); the images are the groups' views, concatenated in order."""
+        from services.common.render import RaycastRenderer, RenderMesh
+
+        t = self._truth(obs)
+        labels: list[np.ndarray] = []
+        vocab: dict[str, list[int]] = {}
+        rendered: dict[str, np.ndarray] = {}  # by object: two regions of the tool share its views
+        for g in groups:
+            k = t.index(g.object)
+            key = g.object
+            if key not in rendered:
+                v, f, p = t.mesh(k)
+                r = RaycastRenderer([RenderMesh(v, f, 1, None, p + 1)])
+                rendered[key] = r.render(Intrinsics(**g.intrinsics), list(np.asarray(g.poses))).part
+            labels += list(rendered[key])
+            parts = t.objects[k].parts
+            vocab[g.object] = list(range(1, len(parts) + 1))
+            for i, part in enumerate(parts):
+                vocab[f"{g.object} {part}"] = [i + 1]
+        return OracleSegmenter(labels, vocab)

@@ -16,7 +16,24 @@ BOX_ONLY_TEXT = "visual"  # SAM3's prompt text when only boxes are given
 
 
 class Sam3Segmenter:
+    """A :class:`SegmenterBackend` and a :class:`Segmenter` at once: the same model for every image."""
+
     name = "sam3"
+    serves_images = True
+
+    @classmethod
+    def from_settings(cls, cfg) -> Sam3Segmenter:
+        if cfg.model_dir is None:
+            raise InvalidInputError("SEGMENTER_MODEL_DIR", "the sam3 backend needs a local model folder")
+        seg = cls(cfg.model_dir, cfg.device, cfg.score_threshold, cfg.mask_threshold)
+        seg.label = cfg.label
+        return seg
+
+    def for_observation(self, obs) -> Sam3Segmenter:
+        return self
+
+    def for_views(self, obs, groups) -> Sam3Segmenter:
+        return self
 
     def __init__(
         self,
@@ -37,6 +54,7 @@ class Sam3Segmenter:
         self.model = Sam3Model.from_pretrained(str(path), local_files_only=True).to(device).eval()
         self.processor = AutoProcessor.from_pretrained(str(path), local_files_only=True)
         self.device = device
+        self.label = f"sam3 ({path.name})"
         self.score_threshold, self.mask_threshold = float(score_threshold), float(mask_threshold)
 
     def segment(

@@ -11,10 +11,8 @@ import trimesh
 from services.planner.check import PandaModel, check_trajectory
 from services.planner.config import KeyPoseSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
-from services.planner.keyposes import RegionGeometry, key_poses
 from services.planner.motion import HOME, MotionConfig, MotionResult, PandaPlanner
-
-PLANNED_TASKS = ("pound", "cut", "lift", "sweep", "pour")
+from services.planner.skills import RegionGeometry, key_poses
 
 
 @dataclass

@@ -14,7 +14,7 @@ from pathlib import Path
 import httpx
 from tenacity import RetryError, retry, retry_if_exception, stop_after_attempt, wait_exponential
 
-from services.reasoner.backends.base import BackendError
+from services.common.errors import BackendError
 
 
 class _TransientError(Exception):

@@ -9,13 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from services.common.chat.boxes import ask_boxes
 from services.common.errors import InvalidInputError
-from services.reasoner.parsing import parse_boxes
-
-GROUNDING_PROMPT = (
-    'Locate every "{part}" in the image. Output only JSON: a list of {{"bbox_2d": [x1, y1, x2, y2], '
-    '"label": "{part}"}} with coordinates normalised to 0-1000.'
-)
 
 
 class Qwen3VL:
@@ -65,12 +60,4 @@ class Qwen3VL:
 
     def ask_boxes(self, image: np.ndarray, part: str) -> list[tuple[float, float, float, float]]:
         """Pixel boxes of ``part`` in ``image`` (H, W, 3) uint8; raises AnswerError on an unusable answer."""
-        from PIL import Image
-
-        buf = io.BytesIO()
-        Image.fromarray(np.asarray(image)).save(buf, format="PNG")
-        text = self.chat(
-            "You are a visual grounding assistant.", GROUNDING_PROMPT.format(part=part), [buf.getvalue()]
-        )
-        h, w = np.asarray(image).shape[:2]
-        return parse_boxes(text, w, h)
+        return ask_boxes(self, image, part)

@@ -1,4 +1,4 @@
-"""The reasoner's stages over a chat backend: object names, part names, tool and part selection — each
+"""The paper's three questions to a chat VLM: object names, part names, tool and part selection — each
 answer validated, re-asked with the error (``max_reasks`` times), then failed with a clear error."""
 
 from __future__ import annotations
@@ -7,11 +7,10 @@ import json
 from collections.abc import Callable
 from typing import TypeVar
 
-from services.common.errors import Grow2Error
+from services.common.chat import ChatBackend
+from services.common.errors import AnswerError, Grow2Error
 from services.reasoner import prompts
-from services.reasoner.backends.base import ChatBackend
 from services.reasoner.parsing import (
-    AnswerError,
     Selection,
     parse_object_names,
     parse_part_names,

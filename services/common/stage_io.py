@@ -1,0 +1,250 @@
+"""What stages see and what they return: the job's :class:`State` and one pydantic model per stage output.
+
+A stage function ``fn(ctx, state, item) -> dict`` returns ``SomeOut(...).dump()``; a later stage reads it
+with ``SomeOut.of(state)`` (single stages) or ``SomeOut.items(state)`` (fan-out stages, by item), never by
+string keys. The dumps are the JSON stored per (job, stage, item) in the job store, so the wire format of
+stored outputs is exactly these models: fields that were not given are left out (``exclude_unset``), which
+keeps optional keys (a region's world-frame fields) absent rather than null.
+
+Arrays never appear here: they are artifacts, and the fields named like ``mesh``, ``masks``, ``views``,
+``data`` hold artifact ids. Frames: ``*_camera`` in the observing camera (OpenCV), ``*_world`` in the frame
+of ``T_world_camera``; metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, Self
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+@dataclass
+class State:
+    """What a stage sees: the normalised request and the outputs of the stages before it (stored dumps)."""
+
+    job_id: str
+    request: dict
+    outputs: dict[str, Any]
+
+    def out(self, stage: str) -> Any:
+        """Raw stored output of a single stage (KeyError if it has not run)."""
+        return self.outputs[stage]
+
+    def items(self, stage: str) -> dict[str, Any]:
+        """Raw stored outputs of a fan-out stage by item."""
+        prefix = stage + "/"
+        return {k[len(prefix) :]: v for k, v in self.outputs.items() if k.startswith(prefix)}
+
+    def has(self, stage: str) -> bool:
+        return stage in self.outputs
+
+    @property
+    def options(self) -> dict:
+        return self.request.get("options", {})
+
+
+class StageOut(BaseModel):
+    """Base of every stage output; ``stage`` names the stage that writes it."""
+
+    model_config = ConfigDict(extra="forbid")
+    stage: ClassVar[str]
+
+    def dump(self) -> dict:
+        """The JSON-safe dict stored for this output (unset fields left out)."""
+        return self.model_dump(mode="json", exclude_unset=True)
+
+    @classmethod
+    def of(cls, state: State) -> Self:
+        """This stage's output in ``state`` (KeyError if it has not run)."""
+        return cls.model_validate(state.out(cls.stage))
+
+    @classmethod
+    def maybe(cls, state: State) -> Self | None:
+        return cls.of(state) if state.has(cls.stage) else None
+
+    @classmethod
+    def items(cls, state: State) -> dict[str, Self]:
+        """A fan-out stage's outputs by item."""
+        return {k: cls.model_validate(v) for k, v in state.items(cls.stage).items()}
+
+
+class Loose(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# ------------------------------------------------------------------------------------------------ observe
+class ObservationRecord(Loose):
+    """The observation: ``arrays`` (.npz: rgb (H, W, 3) uint8, depth (H, W) float32 m), ``rgb_png``."""
+
+    arrays: str
+    rgb_png: str
+    intrinsics: dict[str, Any]
+    T_world_camera: list[list[float]] | None = None
+
+
+class TruthObject(Loose):
+    instance_id: int
+    name: str
+    parts: list[str]
+    part_ids: list[int]
+
+
+class SceneTruthRecord(Loose):
+    """The scene kit's truth for oracle backends: ``labels`` (.npz instance, part (H, W) int32), ``meshes``
+    (.npz v{k} (V, 3) camera frame m, f{k} (F, 3), p{k} (F,) part index) for ``objects[k]``."""
+
+    labels: str
+    meshes: str
+    objects: list[TruthObject]
+
+
+class ObserveOut(StageOut):
+    stage: ClassVar[str] = "observe"
+    observation: ObservationRecord
+    instruction: str
+    answer_key: dict[str, Any]
+    truth: SceneTruthRecord
+
+
+# ------------------------------------------------------------------------------------------ reasoner
+class EnumerateOut(StageOut):
+    stage: ClassVar[str] = "enumerate"
+    names: list[str]
+    backend: str
+
+
+class ListPartsOut(StageOut):
+    stage: ClassVar[str] = "list_parts"
+    parts: list[str]
+
+
+class SelectionRecord(Loose):
+    target: str
+    target_part: str
+    tool: str
+    grasp_part: str
+    function_part: str
+    task_type: str
+    reasoning: str = ""
+
+
+class SelectOut(StageOut):
+    stage: ClassVar[str] = "select"
+    selection: SelectionRecord
+    instruction: str
+    backend: str
+    warnings: list[str] = []
+
+
+# ------------------------------------------------------------------------------------------ segmenter
+class ObjectEntry(Loose):
+    score: float
+    pixels: int
+    box: list[int] = Field(..., description="x0, y0, x1, y1 pixels (exclusive)")
+    rle: dict[str, Any]
+
+
+class FallbackCounts(Loose):
+    fired: int = 0
+    recovered: int = 0
+
+
+class SegmentObjectsOut(StageOut):
+    """``masks``: .npz ``masks`` (N, H, W) bool, in ``order``."""
+
+    stage: ClassVar[str] = "segment_objects"
+    order: list[str]
+    objects: dict[str, ObjectEntry]
+    masks: str
+    backend: str
+    fallback: FallbackCounts
+    warnings: list[str] = []
+
+
+class PartMasks(Loose):
+    """One region's masks in its object's views: ``masks`` .npz (K, H, W) bool."""
+
+    role: str
+    object: str
+    part: str
+    masks: str
+    views_with_mask: int
+
+
+class SegmentPartsOut(StageOut):
+    stage: ClassVar[str] = "segment_parts"
+    regions: dict[str, PartMasks]
+    backend: str
+    fallback: FallbackCounts
+    warnings: list[str] = []
+
+
+# ------------------------------------------------------------------------------------------ reconstructor
+class ReconstructOut(StageOut):
+    """``mesh``: .npz vertices (V, 3) camera frame m, faces (F, 3)."""
+
+    stage: ClassVar[str] = "reconstruct"
+    object: str
+    mesh: str
+    backend: str
+    metadata: dict[str, Any] = {}
+    faces: int
+
+
+# ------------------------------------------------------------------------------------------ grounder
+class RegisterOut(StageOut):
+    """The registered mesh (camera frame) and its K views: ``views`` .npz rgb, depth, triangle, bary,
+    poses (K, 4, 4) T_camera_view; ``intrinsics`` of the views."""
+
+    stage: ClassVar[str] = "register"
+    object: str
+    registration: dict[str, Any]
+    mesh: str
+    mesh_ply: str
+    mesh_glb: str
+    views: str
+    poses: list[list[list[float]]]
+    intrinsics: dict[str, Any]
+    warnings: list[str] = []
+
+
+class FuseOut(StageOut):
+    """One region: summary + ``data`` (.npz points, normals, triangle_ids[, points_world, normals_world])."""
+
+    stage: ClassVar[str] = "fuse"
+    object: str
+    part: str
+    points: int
+    area_m2: float
+    centroid_camera: list[float]
+    obb_camera: dict[str, Any]
+    mean_normal_camera: list[float]
+    stats: dict[str, Any] = {}
+    data: str
+    ply_camera: str
+    centroid_world: list[float] | None = None
+    obb_world: dict[str, Any] | None = None
+    mean_normal_world: list[float] | None = None
+    ply_world: str | None = None
+
+
+# ------------------------------------------------------------------------------------------ planner
+class PlanOut(StageOut):
+    stage: ClassVar[str] = "plan"
+    plan: dict[str, Any] | None
+    warnings: list[str] = []
+
+
+OUTPUTS: tuple[type[StageOut], ...] = (
+    ObserveOut,
+    EnumerateOut,
+    SegmentObjectsOut,
+    ListPartsOut,
+    SelectOut,
+    ReconstructOut,
+    RegisterOut,
+    SegmentPartsOut,
+    FuseOut,
+    PlanOut,
+)

@@ -1,0 +1,124 @@
+"""Request parsing: a grounding request as JSON (base64 images) or multipart (files + text fields) becomes
+the job's record, with its images decoded, checked and stored as artifacts. Every error is a 4xx naming
+the field (``inputs.py`` decodes the images)."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import HTTPException, Request
+from fastapi.concurrency import run_in_threadpool
+from pydantic import ValidationError
+
+from services.common.camera import Intrinsics
+from services.common.errors import InvalidInputError
+from services.common.images import png_bytes
+from services.common.schemas import GroundFields, GroundRequest
+from services.common.vocab import SCENE_TASKS
+from services.gateway import inputs
+from services.gateway.runtime import Gateway
+
+
+def errors(exc: ValidationError) -> str:
+    """A pydantic error as one line: ``field.path: message; …``."""
+    return "; ".join(f"{'.'.join(str(p) for p in e['loc']) or 'body'}: {e['msg']}" for e in exc.errors())
+
+
+async def parse_ground(request: Request, gw: Gateway) -> dict:
+    """JSON (base64 images) or multipart (files rgb/depth + fields) → the job's record."""
+    ctype = request.headers.get("content-type", "")
+    if ctype.startswith("multipart/form-data"):
+        return await run_in_threadpool(multipart, await request.form(), gw)
+    try:
+        body = await request.json()
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise HTTPException(422, "body: not valid JSON (or send multipart/form-data)") from None
+    try:
+        req = GroundRequest.model_validate(body)
+    except ValidationError as exc:
+        raise HTTPException(422, errors(exc)) from None
+    return await run_in_threadpool(normalise, req, gw)
+
+
+def normalise(req: GroundRequest, gw: Gateway) -> dict:
+    """Validated request → the job's record (images become artifacts). Raises HTTPException 4xx/501."""
+    rec = req.record()
+    if req.scene is not None:
+        if req.scene.task not in SCENE_TASKS:
+            raise HTTPException(
+                422, f"scene.task: unknown task {req.scene.task!r} (one of {', '.join(SCENE_TASKS)})"
+            )
+        return rec
+    obs = req.observation
+    max_px = gw.settings.max_pixels
+    try:
+        rgb = inputs.decode_rgb(inputs.b64("observation.rgb", obs.rgb), max_px)
+        depth = inputs.decode_depth(inputs.b64("observation.depth", obs.depth), max_px)
+        pose = inputs.check_observation(rgb, depth, obs.intrinsics, obs.T_world_camera)
+    except InvalidInputError as exc:
+        raise HTTPException(422, f"observation.{exc}") from None
+    return store_observation(gw, rec, rgb, depth, obs.intrinsics.model_dump(), pose)
+
+
+def multipart(form: Any, gw: Gateway) -> dict:
+    """Files ``rgb``, ``depth`` and text fields → the job's record."""
+    try:
+        intr = Intrinsics(**(form_json(form, "intrinsics", True) or {}))
+        fields = GroundFields(
+            instruction=form_text(form, "instruction", True),
+            task_type=form_text(form, "task_type"),
+            options=form_json(form, "options") or {},
+        )
+    except (ValidationError, TypeError) as exc:
+        raise HTTPException(422, errors(exc) if isinstance(exc, ValidationError) else str(exc)) from None
+    max_px = gw.settings.max_pixels
+    try:
+        rgb = inputs.decode_rgb(form_file(form, "rgb"), max_px)
+        depth = inputs.decode_depth(form_file(form, "depth"), max_px)
+        pose = inputs.check_observation(rgb, depth, intr, form_json(form, "T_world_camera"))
+    except InvalidInputError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return store_observation(gw, fields.record(), rgb, depth, intr.model_dump(), pose)
+
+
+def store_observation(gw: Gateway, rec: dict, rgb, depth, intrinsics: dict, pose) -> dict:
+    """Check the services can serve images, store them as artifacts and add them to the record."""
+    if rec["options"].get("reconstructor") == "oracle":
+        raise HTTPException(422, "options.reconstructor: oracle needs a scene-kit scene")
+    gw.check_images()
+    rec["observation"] = {
+        "arrays": gw.artifacts.put_arrays(rgb=rgb, depth=depth),
+        "rgb_png": gw.artifacts.put(png_bytes(rgb), "image/png"),
+        "intrinsics": intrinsics,
+        "T_world_camera": None if pose is None else pose.tolist(),
+    }
+    return rec
+
+
+def form_text(form: Any, name: str, required: bool = False) -> str | None:
+    v = form.get(name)
+    if v is None or (isinstance(v, str) and not v.strip()):
+        if required:
+            raise HTTPException(422, f"{name}: required")
+        return None
+    if not isinstance(v, str):
+        raise HTTPException(422, f"{name}: must be a text field")
+    return v
+
+
+def form_json(form: Any, name: str, required: bool = False) -> Any:
+    v = form_text(form, name, required)
+    if v is None:
+        return None
+    try:
+        return json.loads(v)
+    except json.JSONDecodeError:
+        raise HTTPException(422, f"{name}: not valid JSON") from None
+
+
+def form_file(form: Any, name: str) -> bytes:
+    f = form.get(name)
+    if f is None or isinstance(f, str):
+        raise HTTPException(422, f"{name}: required file")
+    return f.file.read()

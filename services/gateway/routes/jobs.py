@@ -1,0 +1,96 @@
+"""Jobs: submit, status, cancel, and the server-sent progress events."""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse, StreamingResponse
+
+from services.common.schemas import EventOut, JobOut
+from services.common.vocab import FINAL
+from services.gateway.deps import ApiKey, GatewayDep
+from services.gateway.parsing import parse_ground
+from services.gateway.responses import ERRORS, GROUND_BODY, NOT_FOUND
+from services.gateway.routes import job_out, location
+from services.gateway.runtime import Gateway, unavailable
+
+router = APIRouter(tags=["jobs"])
+
+
+@router.post("/v1/jobs", response_model=JobOut, status_code=202, openapi_extra=GROUND_BODY, responses=ERRORS)
+async def submit_job(request: Request, gw: GatewayDep, key: ApiKey):
+    """Submit a grounding job; returns at once (202, Location)."""
+    record = await parse_ground(request, gw)
+    gw.admit(key)
+    job_id = gw.start(record, key)
+    return JSONResponse(
+        job_out(gw.get_job(job_id)).model_dump(mode="json"), status_code=202, headers=location(job_id)
+    )
+
+
+@router.get("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)
+def job_status(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
+    """Status, current stage, error or result."""
+    return job_out(gw.get_job(job_id))
+
+
+@router.delete("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)
+def cancel(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
+    """Cancel a job (no effect on one that has ended); a running stage finishes, nothing after it runs."""
+    gw.get_job(job_id)
+    try:
+        gw.store.finish(job_id, "cancelled", error="cancelled by the client")
+    except Exception as exc:
+        raise unavailable("job store", exc) from None
+    return job_out(gw.get_job(job_id))
+
+
+@router.get(
+    "/v1/jobs/{job_id}/events",
+    responses={
+        200: {"content": {"text/event-stream": {}}, "description": "SSE; data = EventOut JSON"},
+        404: NOT_FOUND[404],
+    },
+)
+async def events(
+    job_id: str,
+    request: Request,
+    gw: GatewayDep,
+    key: ApiKey,
+    after: int = Query(0, ge=0, le=10**6, description="resume after this event id (or Last-Event-ID)"),
+):
+    """Server-sent events: one per stage start/end (with seconds) and the job's status changes; the stream
+    ends after the final status."""
+    gw.get_job(job_id)
+    last = request.headers.get("last-event-id")
+    start_at = int(last) if last and last.isascii() and last.isdigit() and len(last) <= 7 else after
+    return StreamingResponse(
+        _stream(gw, request, job_id, start_at),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache"},
+    )
+
+
+async def _stream(gw: Gateway, request: Request, job_id: str, seq: int):
+    """SSE frames from event ``seq`` on, a keep-alive comment every 15 s of silence, until the final status."""
+    idle = 0.0
+    while True:
+        evs = await run_in_threadpool(gw.store.events, job_id, seq)
+        for e in evs:
+            seq = e["seq"]
+            data = EventOut(**e).model_dump_json(exclude_none=True)
+            yield f"id: {seq}\nevent: {e['type']}\ndata: {data}\n\n"
+            if e["type"] == "job" and e.get("status") in FINAL:
+                return
+        job = await run_in_threadpool(gw.store.get, job_id)  # applies the stall rule
+        if job is None or (job["status"] in FINAL and not evs):
+            return
+        if await request.is_disconnected():
+            return
+        idle = 0.0 if evs else idle + 0.05
+        if idle >= 15:
+            idle = 0.0
+            yield ": keep-alive\n\n"
+        await asyncio.sleep(0.05)

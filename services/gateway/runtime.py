@@ -1,0 +1,152 @@
+"""The gateway's runtime: the job store, artifacts and executor of one app, and what the routes do with
+them (admission, starting a job, reading and waiting on it, the image capability check).
+
+Celery mode (``GROW2_BROKER_URL`` set): jobs go to Redis and the first stage to the broker; the gateway
+imports no service. Embedded mode: a memory store and a thread pool running the stage graph in-process.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+import uuid
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from fastapi import HTTPException
+
+from services.common.artifacts import ArtifactStore
+from services.common.jobs import MemoryJobStore, RedisJobStore
+from services.common.settings import Settings
+from services.common.vocab import FINAL, QUEUES
+from services.gateway.middleware import RequestCounters
+
+
+def unavailable(what: str, exc: BaseException | str) -> HTTPException:
+    """503 + Retry-After for a store or broker that is down."""
+    return HTTPException(503, f"{what} unavailable: {exc}", headers={"Retry-After": "5"})
+
+
+class Gateway:
+    """One app's state; ``app.state.gateway``. Times in seconds."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.artifacts = ArtifactStore(settings.artifacts_dir)
+        self.counters = RequestCounters()
+        self.store: RedisJobStore | MemoryJobStore
+        self.celery: Any = None
+        self.pool: ThreadPoolExecutor | None = None
+        if self.celery_mode:
+            from services.common.celery_app import make_celery
+
+            self.store = RedisJobStore(
+                settings.broker_url, settings.job_ttl, stall_after=settings.stall_after
+            )
+            self.celery = make_celery(settings)
+        else:
+            self.store = MemoryJobStore(stall_after=settings.stall_after)
+            self.pool = ThreadPoolExecutor(settings.embedded_workers, thread_name_prefix="grow2-job")
+
+    @property
+    def celery_mode(self) -> bool:
+        return self.settings.broker_url is not None
+
+    # ------------------------------------------------------------------------------------ admission
+    def admit(self, key: str, n: int = 1) -> None:
+        """Rate limit (429) and the bounded number of active jobs (503) for ``n`` new jobs of ``key``."""
+        s = self.settings
+        try:
+            wait = None
+            for _ in range(n):
+                wait = self.store.hit_rate_limit(key, s.rate_limit_per_minute) or wait
+            if wait is not None:
+                raise HTTPException(
+                    429,
+                    f"rate limit of {s.rate_limit_per_minute} jobs/min",
+                    {"Retry-After": str(int(wait) + 1)},
+                )
+            if self.store.active_count() + n > s.max_active_jobs:
+                raise HTTPException(
+                    503, f"queue full ({s.max_active_jobs} active jobs)", headers={"Retry-After": "5"}
+                )
+        except HTTPException:
+            raise
+        except Exception as exc:
+            raise unavailable("job store", exc) from None
+
+    def image_capabilities(self) -> dict[str, bool]:
+        """What the services can do with an uploaded image: from the live workers' heartbeats (Celery mode)
+        or from this process's own services (embedded mode)."""
+        from services.pipeline import capabilities
+
+        if not self.celery_mode:
+            return capabilities.capabilities(list(capabilities.HOOKS))
+        try:
+            workers = self.store.workers()
+        except Exception as exc:
+            raise unavailable("job store", exc) from None
+        return capabilities.merge([w.get("capabilities", {}) for ws in workers.values() for w in ws])
+
+    def check_images(self) -> None:
+        """501 unless the services can name and segment objects in an uploaded image."""
+        from services.pipeline.capabilities import missing_for_images
+
+        missing = missing_for_images(self.image_capabilities())
+        if missing:
+            where = "no live worker reports" if self.celery_mode else "this server has"
+            raise HTTPException(
+                501,
+                "this server grounds scene-kit scenes only; images need "
+                + " and ".join(missing)
+                + f" ({where} none; README, 'Real models on a GPU server')",
+            )
+
+    # ------------------------------------------------------------------------------------ jobs
+    def start(self, record: dict, key: str, batch: str | None = None) -> str:
+        """Create the job and hand it to the executor; 503 when the store or the broker is down."""
+        job_id = uuid.uuid4().hex
+        meta = {"key": key} if batch is None else {"key": key, "batch": batch}
+        try:
+            self.store.create(job_id, record, meta)
+            if self.celery is not None:
+                from services.pipeline.celery_exec import submit
+
+                submit(self.celery, self.store, job_id)
+            else:
+                from services.pipeline.runner import context_for, run_inline
+
+                self.pool.submit(run_inline, context_for(self.settings), self.store, job_id)
+        except Exception as exc:
+            with contextlib.suppress(Exception):  # the store may be what is down
+                self.store.finish(job_id, "failed", error=f"could not be queued: {exc}")
+            raise unavailable("broker", exc) from None
+        return job_id
+
+    def get_job(self, job_id: str) -> dict:
+        """The job (the store applies the stall rule); 404 when there is none."""
+        try:
+            job = self.store.get(job_id) if len(job_id) <= 64 else None
+        except Exception as exc:
+            raise unavailable("job store", exc) from None
+        if job is None:
+            raise HTTPException(404, f"no job {job_id!r}")
+        return job
+
+    async def wait_final(self, job_id: str, wait: float) -> dict:
+        """The job once it has ended, or as it is after ``wait`` s. Woken by the job's final write (no
+        polling); re-read at least every 2 s so a stalled job is failed rather than waited on."""
+        deadline = time.monotonic() + wait
+        while True:
+            job = self.get_job(job_id)
+            left = deadline - time.monotonic()
+            if job["status"] in FINAL or left <= 0:
+                return job
+            try:
+                await self.store.await_final(job_id, min(left, 2.0))
+            except Exception:  # the store is down or restarting: back off, and let get_job report it
+                await asyncio.sleep(min(left, 0.1))
+
+    def queue_depths(self) -> dict[str, int]:
+        return self.store.queue_depths(list(QUEUES)) if self.celery_mode else {}

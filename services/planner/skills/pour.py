@@ -1,0 +1,107 @@
+"""Pour (paper appendix): hold the spout above the target's rim and tilt."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.planner.config import KeyPoseSettings
+from services.planner.skills import skill
+from services.planner.skills.base import (
+    UP,
+    KeyPose,
+    KeyPosePlan,
+    RegionGeometry,
+    SkillInput,
+    about,
+    motion,
+    rotation_between,
+    spin,
+)
+
+
+def pour_region(tool_fn: RegionGeometry, grasp: RegionGeometry, fraction: float) -> RegionGeometry:
+    """The spout / end-cap: the ``fraction`` of function-region points farthest from the grasp region,
+    along the grasp → function direction."""
+    axis = tool_fn.centroid - grasp.centroid
+    if np.linalg.norm(axis) < 1e-9:
+        axis = tool_fn.obb.rotation[:, 0]
+    axis = axis / np.linalg.norm(axis)
+    proj = tool_fn.points @ axis
+    keep = proj >= np.quantile(proj, 1.0 - fraction)
+    return RegionGeometry.from_points(tool_fn.points[keep], tool_fn.normals[keep])
+
+
+def pour(
+    tool_fn: RegionGeometry,
+    grasp: RegionGeometry,
+    target_fn: RegionGeometry,
+    s: KeyPoseSettings,
+    variant: int = 0,
+) -> KeyPosePlan:
+    """Receiving rim circle on the target; pour point on the spout, biased away from the grasp. Pre-pour: pour
+    point ``pour_height`` above the rim at ``pour_lateral`` × radius from its centre (on the side towards the
+    tool), pour direction tilted ``pre_pour_tilt_deg`` below horizontal towards the rim centre; post-pour:
+    same point, tilted ``post_pour_tilt_deg``."""
+    rim_top = float(target_fn.points[:, 2].max())
+    lo, hi = target_fn.points[:, :2].min(0), target_fn.points[:, :2].max(0)
+    centre = np.array([*(lo + hi) / 2, rim_top])
+    radius = float((hi - lo).max()) / 2
+    spout = pour_region(tool_fn, grasp, s.pour_tip_fraction)
+    out_dir = spout.obb.rotation[:, 2]
+    if (spout.obb.center - grasp.centroid) @ out_dir < 0:  # outward = away from the grasp side
+        out_dir = -out_dir
+    far = np.argsort(-np.linalg.norm(spout.points - grasp.centroid, axis=1), kind="stable")
+    pour_pt = spout.points[far[min(variant, len(far) - 1)]]
+    # Approach side: from the tool's current side of the target, horizontally.
+    side = (tool_fn.centroid - centre) * [1.0, 1.0, 0.0]
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else np.array([-1.0, 0.0, 0.0])
+    side = about(UP, spin(variant)) @ side
+    place = centre + s.pour_lateral * radius * side + s.pour_height * UP
+    toward = -side  # horizontal, towards the rim centre
+
+    def oriented(tilt_deg: float) -> np.ndarray:
+        horiz = out_dir * [1.0, 1.0, 0.0]
+        yaw = (
+            rotation_between(horiz / np.linalg.norm(horiz), toward)
+            if np.linalg.norm(horiz) > 1e-6
+            else np.eye(3)
+        )
+        d0 = yaw @ out_dir
+        elev = np.arcsin(np.clip(d0[2], -1, 1))
+        axis = np.cross(UP, toward)
+        return about(axis, elev + np.radians(tilt_deg)) @ yaw  # positive rotation about UP×toward tips down
+
+    R_pre, R_post = oriented(s.pre_pour_tilt_deg), oriented(s.post_pour_tilt_deg)
+    pre = motion(R_pre, pour_pt, place)
+    post = motion(R_post, pour_pt, place)
+    rim = {"centre": centre.tolist(), "radius": radius}
+    return KeyPosePlan(
+        "pour",
+        [
+            KeyPose(
+                "pre-pour",
+                pre,
+                {
+                    "tilt_deg": s.pre_pour_tilt_deg,
+                    "pour_direction": (R_pre @ out_dir).tolist(),
+                    "height": s.pour_height,
+                },
+            ),
+            KeyPose(
+                "post-pour",
+                post,
+                {
+                    "tilt_deg": s.post_pour_tilt_deg,
+                    "pour_direction": (R_post @ out_dir).tolist(),
+                    "height": s.pour_height,
+                },
+            ),
+        ],
+        variant,
+        {"rim": rim, "pour_point": pour_pt.tolist(), "pour_direction": out_dir.tolist()},
+    )
+
+
+@skill("pour")
+def plan(inp: SkillInput) -> KeyPosePlan:
+    return pour(inp.tool_fn, inp.grasp, inp.target_fn, inp.settings, inp.variant)

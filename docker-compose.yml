@@ -29,8 +29,7 @@ services:
     environment:
       <<: *env
       GROW2_API_KEYS: ${GROW2_API_KEYS:-}
-      REASONER_BACKEND: ${REASONER_BACKEND:-qwen3vl}
-      SEGMENTER_BACKEND: ${SEGMENTER_BACKEND:-sam3}
+      # No model settings here: the gateway learns what the workers can do from their heartbeats.
     volumes: [artifacts:/data/artifacts]
     healthcheck:
       test: ["CMD", "grow2", "healthcheck", "--url", "http://127.0.0.1:8000"]
@@ -62,9 +61,12 @@ services:
       SEGMENTER_BACKEND: ${SEGMENTER_BACKEND:-sam3}
       SEGMENTER_MODEL_DIR: /models/sam3
       SEGMENTER_DEVICE: cuda
-      REASONER_BACKEND: ${REASONER_BACKEND:-qwen3vl}
-      REASONER_MODEL_DIR: /models/Qwen3-VL-8B-Instruct
-      REASONER_DEVICE: cuda
+      # The box fallback's own VLM (never the reasoner's settings): e.g. SEGMENTER_VLM_BACKEND=openai with
+      # SEGMENTER_VLM_URL / SEGMENTER_VLM_MODEL pointing at a vLLM server of Qwen3-VL (no second copy on
+      # this GPU), or qwen3vl with SEGMENTER_VLM_MODEL_DIR (a second copy). none: no fallback.
+      SEGMENTER_VLM_BACKEND: ${SEGMENTER_VLM_BACKEND:-none}
+      SEGMENTER_VLM_URL: ${SEGMENTER_VLM_URL:-}
+      SEGMENTER_VLM_MODEL: ${SEGMENTER_VLM_MODEL:-}
     deploy:
       resources:
         reservations:

@@ -30,9 +30,10 @@ from sklearn.cluster import DBSCAN
 from services.common.camera import Intrinsics, invert, look_at
 from services.common.geometry import point_map
 from services.common.render import RaycastRenderer, RenderMesh
-from services.grounder.fusion import FusionConfig, FusionError, fuse
+from services.grounder.config import PROFILES, FusionSettings
+from services.grounder.fusion import FusionError, fuse
 from services.grounder.metrics import pose_error, region_iou, visible_surface_discrepancy
-from services.grounder.registration import PROFILES, register
+from services.grounder.registration import register
 from services.grounder.single_view import single_view_region
 from services.grounder.views import render_views
 from services.reconstructor.backends.oracle import OracleReconstructor, random_perturbation
@@ -90,8 +91,8 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
             masks = mv.result.part == li + 1
             row = {
                 CONDITIONS[0]: fuse(mv.renderer, mv.result, masks),
-                CONDITIONS[1]: fuse(mv.renderer, mv.result, masks, FusionConfig(dbscan=False)),
-                CONDITIONS[2]: fuse(mv.renderer, mv.result, masks, FusionConfig(min_cluster_ratio=1.0)),
+                CONDITIONS[1]: fuse(mv.renderer, mv.result, masks, FusionSettings(dbscan=False)),
+                CONDITIONS[2]: fuse(mv.renderer, mv.result, masks, FusionSettings(min_cluster_ratio=1.0)),
             }
             sv_mask = obs.part[0] == o.part_ids[li]
             try:
@@ -101,7 +102,10 @@ def iou_study(n_scenes: int) -> tuple[dict, dict, int]:
             except FusionError:
                 row[CONDITIONS[3]] = None
             cm = corrupt_masks(masks, rng, support=mv.result.hit)
-            for cond, cfg in ((CONDITIONS[4], FusionConfig()), (CONDITIONS[5], FusionConfig(dbscan=False))):
+            for cond, cfg in (
+                (CONDITIONS[4], FusionSettings()),
+                (CONDITIONS[5], FusionSettings(dbscan=False)),
+            ):
                 try:
                     row[cond] = fuse(mv.renderer, mv.result, cm, cfg)
                 except FusionError:
@@ -200,10 +204,11 @@ def naive_once(pm_, K, v_pert, observed, up) -> float:
     reg = register(v_pert, pm_.faces, observed, K, PROFILES["fast"])
     v_reg = v_pert @ reg.T[:3, :3].T + reg.T[:3, 3]
     mesh = trimesh.Trimesh(v_reg, pm_.faces, process=False)
-    from services.grounder.views import ViewConfig, view_poses
+    from services.grounder.config import ViewSettings
+    from services.grounder.views import view_poses
 
     lo, hi = v_reg.min(0), v_reg.max(0)
-    cfg = ViewConfig()
+    cfg = ViewSettings()
     Kv = cfg.intrinsics()
     spout = pm_.part_names.index("spout")
     pts = []

@@ -20,7 +20,7 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.vocab import PLANNED_TASKS
 from services.planner.check import PandaModel, check_trajectory
-from services.planner.motion import MotionConfig
+from services.planner.config import MotionSettings
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.scene import sample_scene
@@ -63,7 +63,7 @@ def main() -> None:
         t = time.perf_counter()
         try:
             out = plan_tool_use(
-                task, tool, target, G, A, B, others, motion=MotionConfig(timeout=args.timeout)
+                task, tool, target, G, A, B, others, motion=MotionSettings(timeout=args.timeout)
             )
             ok, why = out.success, out.failure
         except InvalidInputError as exc:

@@ -3,8 +3,8 @@
 
     python bench/service.py [--n 20] [--concurrent 50] [--replicas 1]
 
-Starts its own `grow2 serve` and two solo workers (``--replicas`` of each) against Redis at 127.0.0.1:6379
-(database 12). Cheap requests (scene kit, oracle reconstruction, 2 views, no plan) so the orchestration
+Starts its own Redis server (a free port, a temporary folder; never the machine's), its own `grow2 serve` and
+two solo workers (``--replicas`` of each). Cheap requests (scene kit, oracle reconstruction, 2 views, no plan) so the orchestration
 overhead is visible.
 """
 
@@ -28,7 +28,6 @@ import redis
 
 ROOT = Path(__file__).resolve().parents[1]
 GROW2 = str(Path(sys.executable).with_name("grow2"))
-URL = "redis://127.0.0.1:6379/12"
 BODY = {
     "scene": {"task": "lift", "seed": 1},
     "options": {"reconstructor": "oracle", "plan": False, "n_views": 2},
@@ -52,11 +51,22 @@ def main() -> None:
         help="solo workers per queue group (embedded mode runs fan-out items on 4 threads)",
     )
     args = ap.parse_args()
-    redis.Redis.from_url(URL).flushdb()
     tmp = Path(tempfile.mkdtemp(prefix="grow2-bench-"))
+    redis_port = free_port()
+    redis_proc = subprocess.Popen(
+        ["redis-server", "--port", str(redis_port), "--bind", "127.0.0.1", "--dir", str(tmp), "--save", ""],
+        stdout=subprocess.DEVNULL,
+    )
+    url = f"redis://127.0.0.1:{redis_port}/0"
+    for _ in range(200):
+        try:
+            redis.Redis.from_url(url).ping()
+            break
+        except redis.exceptions.ConnectionError:
+            time.sleep(0.05)
     env = {
         **os.environ,
-        "GROW2_BROKER_URL": URL,
+        "GROW2_BROKER_URL": url,
         "GROW2_ARTIFACTS_DIR": str(tmp / "art"),
         "HF_HUB_OFFLINE": "1",
         "GROW2_MAX_ACTIVE_JOBS": "1000",
@@ -189,7 +199,8 @@ def main() -> None:
                 os.killpg(p.pid, signal.SIGTERM)
         for p in procs:
             p.wait(30)
-        redis.Redis.from_url(URL).flushdb()
+        redis_proc.terminate()
+        redis_proc.wait(10)
 
 
 if __name__ == "__main__":

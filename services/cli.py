@@ -259,8 +259,7 @@ def ground(
             "instruction": instruction,
             "options": options,
         }
-    from services.client import Grow2Client
-    from services.client import Grow2Error as ClientError
+    from services.client import ClientError, Grow2Client
 
     if server is None:
         from fastapi.testclient import TestClient

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from services.client import Grow2Client, Grow2Error, encode_depth
+from services.client import ClientError, Grow2Client, Grow2Error, encode_depth
 from services.common.settings import Settings
 from services.gateway.app import create_app
 
@@ -29,7 +29,7 @@ def test_ground_scene_and_region_points(client):
 def test_refusals_surface_as_errors(client):
     rgb = np.zeros((48, 64, 3), np.uint8)
     K = {"fx": 60, "fy": 60, "cx": 31.5, "cy": 23.5, "width": 64, "height": 48}
-    with pytest.raises(Grow2Error) as e:
+    with pytest.raises(ClientError) as e:
         client.ground(rgb, np.full((40, 64), 0.7, np.float32), K, "cut the cake")
     assert e.value.status == 422 and "depth" in str(e.value)
     with pytest.raises(Grow2Error) as e:

@@ -62,3 +62,14 @@ def test_each_dockerfile_installs_exactly_its_extra():
         installed = re.findall(r'pip install [^\n]*"\.\[([a-z,]+)\]"', text)
         assert installed == [name], (name, installed)
         assert name in extras
+
+
+def test_each_worker_gets_only_its_own_model_settings():
+    """No worker builds another service's model: the segmenter's box fallback has SEGMENTER_VLM_*, never
+    REASONER_*, and the gateway has no model settings at all (it reads the workers' heartbeats)."""
+    prefixes = {"reasoner": "REASONER_", "segmenter": "SEGMENTER_", "reconstructor": "RECONSTRUCTOR_"}
+    for name, svc in SERVICES.items():
+        env = svc.get("environment") or {}
+        for other, prefix in prefixes.items():
+            if other != name:
+                assert not [k for k in env if k.startswith(prefix)], (name, prefix)

@@ -18,13 +18,15 @@ from typing import Any
 import httpx
 import numpy as np
 
+from services.common.errors import Grow2Error
 from services.common.images import png_bytes
 from services.common.schemas import BatchOut, EventOut, JobOut, RegionOut
 from services.common.vocab import FINAL
 
 
-class Grow2Error(RuntimeError):
-    """The server refused a request (status and its message) or a job ended without a result."""
+class ClientError(Grow2Error, RuntimeError):
+    """The server refused a request (status and its message) or a job ended without a result. Part of the
+    project's one error hierarchy: ``except Grow2Error`` catches it with every other error of the service."""
 
     def __init__(self, message: str, status: int | None = None) -> None:
         self.status = status
@@ -75,7 +77,7 @@ class Grow2Client:
                 detail = r.json().get("detail")
             except (json.JSONDecodeError, ValueError, AttributeError):
                 detail = r.text
-            raise Grow2Error(f"HTTP {r.status_code}: {detail}", r.status_code)
+            raise ClientError(f"HTTP {r.status_code}: {detail}", r.status_code)
         return r
 
     @staticmethod
@@ -120,16 +122,16 @@ class Grow2Client:
                     yield EventOut.model_validate_json(line[6:])
 
     def wait(self, job_id: str, timeout: float = 600.0, poll: float = 0.2) -> JobOut:
-        """Poll until the job ends; raises Grow2Error if it failed or was cancelled."""
+        """Poll until the job ends; raises ClientError if it failed or was cancelled."""
         deadline = time.monotonic() + timeout
         while True:
             job = self.job(job_id)
             if job.status in FINAL:
                 if job.status != "succeeded":
-                    raise Grow2Error(f"job {job_id} {job.status}: {job.error}")
+                    raise ClientError(f"job {job_id} {job.status}: {job.error}")
                 return job
             if time.monotonic() > deadline:
-                raise Grow2Error(f"job {job_id} still {job.status} after {timeout} s")
+                raise ClientError(f"job {job_id} still {job.status} after {timeout} s")
             time.sleep(poll)
 
     def _ground(self, body: dict, wait: float) -> JobOut:
@@ -138,7 +140,7 @@ class Grow2Client:
         if job.status not in FINAL:
             job = self.wait(job.id)
         if job.status != "succeeded":
-            raise Grow2Error(f"job {job.id} {job.status}: {job.error}")
+            raise ClientError(f"job {job.id} {job.status}: {job.error}")
         return job
 
     def ground(

@@ -8,30 +8,18 @@ mapped back to the points: DBSCAN on raw points does not scale) and keeps the la
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from sklearn.cluster import DBSCAN
 
 from services.common.errors import InvalidInputError
 from services.common.geometry import OBB
 from services.common.render import RaycastRenderer, RenderResult
+from services.grounder.config import FusionSettings
 from services.grounder.region import Region
 
 
 class FusionError(InvalidInputError):
     """The masks give no usable surface points."""
-
-
-@dataclass(frozen=True)
-class FusionConfig:
-    eps_rel: float = 0.04  # DBSCAN eps as a fraction of the object's bounding-box diagonal
-    min_samples: int = 3  # on voxels of eps/2
-    dbscan: bool = True  # False: the raw union (for the ablation)
-    # The paper keeps only the largest cluster (min_cluster_ratio = 1). By default clusters of at least this
-    # fraction of the largest one are kept too: DBSCAN still drops small noise blobs, but a part that occurs
-    # twice (the two handles of a pot or a rolling pin) is not cut in half.
-    min_cluster_ratio: float = 0.35
 
 
 def backproject(renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -101,10 +89,10 @@ def make_region(
 
 
 def fuse(
-    renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg: FusionConfig | None = None
+    renderer: RaycastRenderer, views: RenderResult, masks: np.ndarray, cfg: FusionSettings | None = None
 ) -> Region:
     """Back-project ``masks`` (K, H, W) onto the rendered mesh, union, DBSCAN, keep the largest cluster."""
-    cfg = cfg or FusionConfig()
+    cfg = cfg or FusionSettings()
     pts, nrm, tri, view = backproject(renderer, views, masks)
     if len(pts) == 0:
         raise FusionError("masks", "no masked pixel hits the mesh in any view")
@@ -125,10 +113,10 @@ def fuse_points(
     normals: np.ndarray,
     object_diag: float,
     pixel_area: np.ndarray | None = None,
-    cfg: FusionConfig | None = None,
+    cfg: FusionSettings | None = None,
 ) -> Region:
     """Single-view ablation: DBSCAN on observed (back-projected depth) points of one part mask."""
-    cfg = cfg or FusionConfig()
+    cfg = cfg or FusionSettings()
     ok = np.isfinite(points).all(axis=1)
     points, normals = points[ok], normals[ok]
     if len(points) == 0:

@@ -27,32 +27,7 @@ import open3d as o3d
 from services.common.camera import Intrinsics, pixel_rays
 from services.common.errors import InvalidInputError
 from services.common.render import RaycastRenderer, RenderMesh
-
-
-@dataclass(frozen=True)
-class RegistrationConfig:
-    voxel_rel: float = 0.006  # finest voxel as a fraction of the mesh's bounding-box diagonal
-    voxel_min: float = 0.001  # m
-    scales: tuple[float, ...] = (6.0, 3.0, 1.0)
-    max_iterations: tuple[int, ...] = (60, 60, 60)
-    global_init: bool = True  # FPFH + RANSAC when the coarse fit is poor
-    min_fitness: float = 0.5
-    max_rmse_voxels: float = 1.5
-    max_correction_rel: float = 0.5  # the correction may not move the mesh by more than this × diagonal
-    render_stride: int = 2  # render the mesh at 1/stride resolution for X_M (enough points, 4× cheaper)
-    rerender_rounds: int = 2  # re-render X_M at the estimate and run the fine stages again, this many times
-    multi_start_deg: float = 10.0  # local multi-start: also try the coarse pose turned ±this about 3 axes
-    relative_change: float = 1e-6  # ICP stops when fitness and RMSE change by less than this (relative)
-    max_points: int = 2500  # thin the finest clouds to this many points (0: all)
-    gicp_polish: bool = False  # a generalized-ICP pass at the finest scale, kept only if it fits better
-
-
-PROFILES: dict[str, RegistrationConfig] = {
-    # Local multi-start and two re-rendered rounds: fewer shallow-valley stops on blobs, boxes, buckets.
-    "robust": RegistrationConfig(),
-    # No multi-start, one re-rendered round: the old accuracy at ~40 ms less per object.
-    "fast": RegistrationConfig(multi_start_deg=0.0, rerender_rounds=1),
-}
+from services.grounder.config import RegistrationSettings
 
 
 @dataclass
@@ -108,7 +83,9 @@ def visible_points(
     return pts, n
 
 
-def _criteria(iterations: int, cfg: RegistrationConfig) -> o3d.pipelines.registration.ICPConvergenceCriteria:
+def _criteria(
+    iterations: int, cfg: RegistrationSettings
+) -> o3d.pipelines.registration.ICPConvergenceCriteria:
     return o3d.pipelines.registration.ICPConvergenceCriteria(
         cfg.relative_change, cfg.relative_change, iterations
     )
@@ -157,7 +134,7 @@ def _fine(
     result: o3d.pipelines.registration.RegistrationResult,
     voxel: float,
     coarse: float,
-    cfg: RegistrationConfig,
+    cfg: RegistrationSettings,
 ) -> tuple[np.ndarray, o3d.pipelines.registration.RegistrationResult]:
     """The fine stages from ``T`` (4, 4): point-to-plane ICP per scale after the coarsest, then an optional
     generalized-ICP polish at the finest scale, kept only when it fits better."""
@@ -206,7 +183,7 @@ def _best_start(
     result: o3d.pipelines.registration.RegistrationResult,
     voxels: list[float],
     pivot: np.ndarray,
-    cfg: RegistrationConfig,
+    cfg: RegistrationSettings,
 ) -> tuple[np.ndarray, o3d.pipelines.registration.RegistrationResult]:
     """Local multi-start: ``T`` and T turned by ±``multi_start_deg`` about three axes through the mesh's
     visible centroid ``pivot`` (mesh frame), each refined at the two coarsest scales and scored by
@@ -242,11 +219,11 @@ def register(
     faces: np.ndarray,
     observed: np.ndarray,
     intrinsics: Intrinsics,
-    cfg: RegistrationConfig | None = None,
+    cfg: RegistrationSettings | None = None,
     seed: int = 0,
 ) -> Registration:
     """Align the mesh (camera frame) to ``observed`` (N, 3) camera-frame points of the same object."""
-    cfg = cfg or RegistrationConfig()
+    cfg = cfg or RegistrationSettings()
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
     if faces.ndim != 2 or len(faces) == 0:

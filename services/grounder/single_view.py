@@ -7,7 +7,8 @@ import numpy as np
 
 from services.common.camera import Intrinsics
 from services.common.geometry import check_mask, point_normals
-from services.grounder.fusion import FusionConfig, fuse_points
+from services.grounder.config import FusionSettings
+from services.grounder.fusion import fuse_points
 from services.grounder.region import Region
 
 
@@ -16,7 +17,7 @@ def single_view_region(
     mask: np.ndarray,
     intrinsics: Intrinsics,
     object_diag: float,
-    cfg: FusionConfig | None = None,
+    cfg: FusionSettings | None = None,
 ) -> Region:
     """The "w/o multi-view" ablation: the part mask of the observation, back-projected through the observed
     depth (point_map (H, W, 3), camera frame), then DBSCAN. Area from the pixels' surface footprints."""

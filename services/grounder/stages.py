@@ -8,9 +8,10 @@ import numpy as np
 from services.common.camera import Intrinsics, invert
 from services.common.observation import load_observation, observation_record
 from services.common.stage_io import FuseOut, ReconstructOut, RegisterOut, SegmentPartsOut, State
+from services.grounder.config import PROFILES, ViewSettings
 from services.grounder.export import mesh_files, points_ply
-from services.grounder.registration import PROFILES, register
-from services.grounder.views import ViewConfig, render_views
+from services.grounder.registration import register
+from services.grounder.views import render_views
 
 
 def register_and_render(ctx, state: State, item: str | None) -> dict:
@@ -33,7 +34,7 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
     up = (
         None if obs.T_world_camera is None else invert(obs.T_world_camera)[:3, :3] @ np.array([0.0, 0.0, 1.0])
     )
-    mv = render_views(v, f, up, ViewConfig(n_views=int(state.options.get("n_views", 8))))
+    mv = render_views(v, f, up, ViewSettings(n_views=int(state.options.get("n_views", 8))))
     r = mv.result
     views = ctx.artifacts.put_arrays(
         rgb=r.rgb, depth=r.depth, triangle=r.triangle, bary=r.bary, poses=np.stack(mv.poses)

@@ -20,27 +20,14 @@ import numpy as np
 from services.common.camera import Intrinsics, look_at
 from services.common.errors import InvalidInputError
 from services.common.render import RaycastRenderer, RenderMesh, RenderResult
-
-
-@dataclass(frozen=True)
-class ViewConfig:
-    n_views: int = 8
-    elevation_deg: float = 35.26
-    azimuth_offset_deg: float = 0.0
-    width: int = 640
-    height: int = 480
-    fov_x_deg: float = 50.0
-    margin: float = 1.15
-
-    def intrinsics(self) -> Intrinsics:
-        return Intrinsics.from_fov(self.width, self.height, self.fov_x_deg)
+from services.grounder.config import ViewSettings
 
 
 def view_poses(
-    center: np.ndarray, radius: float, up: np.ndarray | None = None, cfg: ViewConfig | None = None
+    center: np.ndarray, radius: float, up: np.ndarray | None = None, cfg: ViewSettings | None = None
 ) -> list[np.ndarray]:
     """``cfg.n_views`` poses T_frame_camera looking at ``center`` (m) from around a sphere of ``radius``."""
-    cfg = cfg or ViewConfig()
+    cfg = cfg or ViewSettings()
     if cfg.n_views < 1:
         raise InvalidInputError("n_views", f"must be >= 1, got {cfg.n_views}")
     if not np.isfinite(radius) or radius <= 0:
@@ -79,7 +66,7 @@ def render_views(
     vertices: np.ndarray,
     faces: np.ndarray,
     up: np.ndarray | None = None,
-    cfg: ViewConfig | None = None,
+    cfg: ViewSettings | None = None,
     vertex_colors: np.ndarray | None = None,
     face_part: np.ndarray | None = None,
 ) -> MultiView:
@@ -87,7 +74,7 @@ def render_views(
 
     ``face_part`` (F,) optional labels, rendered into ``result.part`` as label + 1 (0 = background).
     """
-    cfg = cfg or ViewConfig()
+    cfg = cfg or ViewSettings()
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
     if faces.ndim != 2 or len(faces) == 0:

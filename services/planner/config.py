@@ -1,6 +1,9 @@
-"""Planner settings: the paper's example values as defaults (metres, degrees)."""
+"""Planner settings: key poses (the paper's example values, env prefix ``PLANNER_``), grasp sampling and motion
+planning (per-call parameters). Metres, degrees, seconds."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -29,3 +32,25 @@ class KeyPoseSettings(BaseSettings):
     pour_tip_fraction: float = Field(
         0.25, gt=0, le=1, description="share of the function region that is the spout"
     )
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    n_points: int = 400
+    approach_samples: int = 12
+    friction_deg: float = 20.0
+    clearance: float = 0.004  # extra opening on each side
+    min_width: float = 0.002
+    max_candidates: int = 20
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class MotionSettings:
+    planning_time: float = 1.5  # s per RRT-Connect query
+    time_step: float = 0.05  # s between trajectory samples
+    pregrasp_distance: float = 0.08
+    retreat_height: float = 0.08
+    timeout: float = 60.0
+    max_attempts: int = 40
+    seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory

@@ -26,22 +26,12 @@ import trimesh
 from trimesh.collision import CollisionManager
 
 from services.common.errors import InvalidInputError
+from services.planner.config import GraspSettings
 
 ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
 MAX_OPENING = 0.08
 FINGER_Z = 0.0584
 TCP_Z = 0.105
-
-
-@dataclass(frozen=True)
-class GraspConfig:
-    n_points: int = 400
-    approach_samples: int = 12
-    friction_deg: float = 20.0
-    clearance: float = 0.004  # extra opening on each side
-    min_width: float = 0.002
-    max_candidates: int = 20
-    seed: int = 0
 
 
 @dataclass
@@ -106,8 +96,8 @@ def hand_pose(center: np.ndarray, closing: np.ndarray, approach: np.ndarray) -> 
 class AntipodalSampler:
     """The default, geometric grasp sampler (see module docstring)."""
 
-    def __init__(self, cfg: GraspConfig | None = None) -> None:
-        self.cfg = cfg or GraspConfig()
+    def __init__(self, cfg: GraspSettings | None = None) -> None:
+        self.cfg = cfg or GraspSettings()
         self.gripper = GripperModel()
 
     def sample(

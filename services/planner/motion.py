@@ -22,6 +22,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
+from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
 
 ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
@@ -31,17 +32,6 @@ HOME = np.array([0.0, -0.6, 0.0, -2.3, 0.0, 1.7, 0.785, 0.04, 0.04])
 PANDA_REACH = 0.855 + 0.105  # m, shoulder to grasp point, fully stretched
 SHOULDER = np.array([0.0, 0.0, 0.333])
 HAND_LINKS = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
-
-
-@dataclass(frozen=True)
-class MotionConfig:
-    planning_time: float = 1.5  # s per RRT-Connect query
-    time_step: float = 0.05  # s between trajectory samples
-    pregrasp_distance: float = 0.08
-    retreat_height: float = 0.08
-    timeout: float = 60.0
-    max_attempts: int = 40
-    seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory
 
 
 @dataclass
@@ -109,8 +99,8 @@ def reach_problem(T_world_ee: np.ndarray) -> str | None:
 class PandaPlanner:
     """One planning world per attempt (mplib setup costs ~15 ms)."""
 
-    def __init__(self, cfg: MotionConfig | None = None) -> None:
-        self.cfg = cfg or MotionConfig()
+    def __init__(self, cfg: MotionSettings | None = None) -> None:
+        self.cfg = cfg or MotionSettings()
         try:
             import mplib  # noqa: F401
         except ImportError as exc:  # pragma: no cover

@@ -16,7 +16,7 @@ from services.common.vocab import REGIONS
 
 
 def plan(ctx, state: State, item: str | None) -> dict:
-    from services.planner.motion import MotionConfig
+    from services.planner.config import MotionSettings
     from services.planner.skills import RegionGeometry, skills
     from services.planner.tool_use import plan_tool_use
 
@@ -60,7 +60,7 @@ def plan(ctx, state: State, item: str | None) -> dict:
         geo["tool_grasp"],
         geo["tool_function"],
         geo["target_function"],
-        motion=MotionConfig(timeout=timeout),
+        motion=MotionSettings(timeout=timeout),
         point_cloud=cloud[::4],
     )
     warnings = [] if out.success else [f"planning failed: {out.failure}"]

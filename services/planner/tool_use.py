@@ -9,9 +9,9 @@ import numpy as np
 import trimesh
 
 from services.planner.check import PandaModel, check_trajectory
-from services.planner.config import KeyPoseSettings
+from services.planner.config import KeyPoseSettings, MotionSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
-from services.planner.motion import HOME, MotionConfig, MotionResult, PandaPlanner
+from services.planner.motion import HOME, MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
 
 
@@ -63,7 +63,7 @@ def plan_tool_use(
     start_q: np.ndarray = HOME,
     settings: KeyPoseSettings | None = None,
     sampler: GraspSampler | None = None,
-    motion: MotionConfig | None = None,
+    motion: MotionSettings | None = None,
     sweep_direction: np.ndarray | None = None,
     with_motion: bool = True,
     point_cloud: np.ndarray | None = None,

@@ -65,6 +65,4 @@ def select(ctx, state: State, item: str | None) -> dict:
     if hint and hint != sel.task_type:
         warnings.append(f"task type {hint!r} given by the client overrides the reasoner's {sel.task_type!r}")
         record.task_type = hint
-    return SelectOut(
-        selection=record, instruction=instruction, backend=cfg.label, warnings=warnings
-    ).dump()
+    return SelectOut(selection=record, instruction=instruction, backend=cfg.label, warnings=warnings).dump()

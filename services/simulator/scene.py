@@ -20,6 +20,7 @@ from trimesh.collision import CollisionManager
 from services.common.camera import Intrinsics, look_at, rot_z, transform_points, translation
 from services.common.errors import Grow2Error
 from services.common.render import RaycastRenderer, RenderMesh, RenderResult
+from services.simulator.config import SceneSettings
 from services.simulator.objects import CATEGORIES, build_object
 from services.simulator.shapes import PartMesh
 from services.simulator.task_table import TOOL_CATEGORIES, TaskSpec, get_task
@@ -52,27 +53,6 @@ OCCLUDERS = (
     "pot",
     "funnel",
 )
-
-
-@dataclass(frozen=True)
-class SceneConfig:
-    """Geometry of the workcell and the sampling ranges (metres, degrees)."""
-
-    table_x: tuple[float, float] = (-0.25, 1.05)
-    table_y: tuple[float, float] = (-0.65, 0.65)
-    table_thickness: float = 0.04
-    reach: tuple[float, float] = (0.32, 0.72)
-    max_bearing_deg: float = 55.0
-    clearance: float = 0.01
-    image_size: tuple[int, int] = (640, 480)
-    fov_x_deg: tuple[float, float] = (55.0, 65.0)
-    cam_distance: tuple[float, float] = (0.45, 0.70)
-    cam_elevation_deg: tuple[float, float] = (35.0, 62.0)
-    occluded_cam_elevation_deg: tuple[float, float] = (28.0, 42.0)  # lower views when occlusion is asked
-    cam_azimuth_deg: tuple[float, float] = (-110.0, 110.0)
-    min_visible_pixels: int = 150
-    placement_attempts: int = 200
-    camera_attempts: int = 60
 
 
 @dataclass
@@ -118,7 +98,7 @@ class Scene:
     intrinsics: Intrinsics
     T_world_camera: np.ndarray
     occlusion: dict
-    config: SceneConfig
+    config: SceneSettings
 
     @property
     def target(self) -> SceneObject:
@@ -176,7 +156,7 @@ def _pick(rng: np.random.Generator, pool: list[str], k: int) -> list[str]:
 class _Placer:
     """Rejection sampling of collision-free poses on the table (FCL mesh distance, not bounding spheres)."""
 
-    def __init__(self, cfg: SceneConfig, rng: np.random.Generator) -> None:
+    def __init__(self, cfg: SceneSettings, rng: np.random.Generator) -> None:
         self.cfg, self.rng = cfg, rng
         self.manager = CollisionManager()
         self.names: list[str] = []
@@ -236,7 +216,7 @@ def sample_scene(
     occlusion: float = 0.0,
     n_candidates: int | None = None,
     n_distractors: int | None = None,
-    config: SceneConfig | None = None,
+    config: SceneSettings | None = None,
     intrinsics: Intrinsics | None = None,
 ) -> Scene:
     """Sample one scene for ``task``; the same arguments always give the same scene.
@@ -251,7 +231,7 @@ def sample_scene(
         raise UnknownTaskError(str(exc.args[0])) from None
     if not 0.0 <= occlusion <= 0.9:
         raise SceneError(f"occlusion must be in [0, 0.9], got {occlusion}")
-    cfg = config or SceneConfig()
+    cfg = config or SceneSettings()
     rng = np.random.default_rng([int(seed), sum(map(ord, task))])
 
     target_cat = _pick(rng, sorted(spec.targets), 1)[0]

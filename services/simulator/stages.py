@@ -115,6 +115,8 @@ def observe(ctx, state: State, item: str | None) -> dict:
         instruction=s["instruction"],
         answer_key=s["answer_key"],
         truth=SceneTruthRecord(
-            labels=labels, meshes=ctx.artifacts.put_arrays(**meshes), objects=[TruthObject(**o) for o in objects]
+            labels=labels,
+            meshes=ctx.artifacts.put_arrays(**meshes),
+            objects=[TruthObject(**o) for o in objects],
         ),
     ).dump()

@@ -15,9 +15,7 @@ LINT = str(Path(sys.executable).with_name("lint-imports"))
 
 def _lint(cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(cwd)}
-    return subprocess.run(
-        [LINT, "--no-cache"], cwd=cwd, env=env, capture_output=True, text=True, timeout=300
-    )
+    return subprocess.run([LINT, "--no-cache"], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
 def test_the_layering_holds():
@@ -27,7 +25,9 @@ def test_the_layering_holds():
 
 
 def test_a_broken_layer_is_caught(tmp_path):
-    shutil.copytree(ROOT / "services", tmp_path / "services", ignore=shutil.ignore_patterns("__pycache__", "assets"))
+    shutil.copytree(
+        ROOT / "services", tmp_path / "services", ignore=shutil.ignore_patterns("__pycache__", "assets")
+    )
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
     # A service importing another service, and the gateway importing open3d through a service module.
     fusion = tmp_path / "services" / "grounder" / "fusion.py"

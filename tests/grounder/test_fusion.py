@@ -5,10 +5,11 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.geometry import OBB
 from services.common.render import RaycastRenderer, RenderMesh
-from services.grounder.fusion import FusionConfig, FusionError, backproject, fuse, largest_cluster
+from services.grounder.config import FusionSettings, ViewSettings
+from services.grounder.fusion import FusionError, backproject, fuse, largest_cluster
 from services.grounder.metrics import region_iou
 from services.grounder.single_view import single_view_region
-from services.grounder.views import ViewConfig, render_views, view_poses
+from services.grounder.views import render_views, view_poses
 from services.simulator.noise import corrupt_masks
 
 
@@ -22,7 +23,7 @@ def _labelled_box():
 
 def test_views_look_at_the_centre_from_the_configured_layout():
     c = np.array([0.1, -0.2, 0.5])
-    poses = view_poses(c, 0.1, np.array([0.0, 0.0, 1.0]), ViewConfig())
+    poses = view_poses(c, 0.1, np.array([0.0, 0.0, 1.0]), ViewSettings())
     assert len(poses) == 8
     elev = []
     for T in poses:
@@ -76,7 +77,7 @@ def test_dbscan_beats_the_raw_union_on_corrupted_masks():
         support=mv.result.hit & ~masks,
     )
     db = fuse(mv.renderer, mv.result, bad)
-    raw = fuse(mv.renderer, mv.result, bad, FusionConfig(dbscan=False))
+    raw = fuse(mv.renderer, mv.result, bad, FusionSettings(dbscan=False))
     iou = [region_iou(r.points, m.vertices, m.faces, part == 1, pred_normals=r.normals) for r in (db, raw)]
     assert iou[0] > iou[1]
 

@@ -5,8 +5,9 @@ from services.common.camera import Intrinsics, invert, look_at
 from services.common.errors import InvalidInputError
 from services.common.geometry import point_map
 from services.common.render import RaycastRenderer, RenderMesh
+from services.grounder.config import PROFILES
 from services.grounder.metrics import pose_error
-from services.grounder.registration import PROFILES, register, visible_points
+from services.grounder.registration import register, visible_points
 from services.reconstructor.backends.oracle import random_perturbation
 from services.simulator.objects import CATEGORIES, build_object
 

@@ -9,8 +9,8 @@ from services.common.camera import depth_to_points, transform_points
 from services.simulator.io import load_images, load_record, read_part_mesh, write_scene
 from services.simulator.scene import (
     PlacementError,
-    SceneConfig,
     SceneError,
+    SceneSettings,
     UnknownTaskError,
     sample_scene,
 )
@@ -129,6 +129,6 @@ def test_bad_arguments_raise_clear_errors():
     with pytest.raises(PlacementError, match=r"too many|only"):
         sample_scene("cut", 0, n_distractors=40)
     with pytest.raises(PlacementError, match="could not place"):
-        sample_scene("cut", 0, n_candidates=8, n_distractors=6, config=SceneConfig(reach=(0.4, 0.5)))
+        sample_scene("cut", 0, n_candidates=8, n_distractors=6, config=SceneSettings(reach=(0.4, 0.5)))
     with pytest.raises(SceneError, match="occlusion"):
         sample_scene("cut", 0, occlusion=1.5)

@@ -104,7 +104,9 @@ class OracleBackend:
     def for_observation(self, obs) -> OracleReconstructor:
         t = obs.truth
         if t is None:
-            raise InvalidInputError("options.reconstructor", "the oracle reconstructor needs a scene-kit scene")
+            raise InvalidInputError(
+                "options.reconstructor", "the oracle reconstructor needs a scene-kit scene"
+            )
         inst = t.labels["instance"]
         objects = {}
         for k, o in enumerate(t.objects):

@@ -1,0 +1,69 @@
+"""The job store's interface and the rules both stores share: keys, events, the stall rule (see the package
+docstring)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol
+
+from services.common.vocab import FINAL, STATUSES  # noqa: F401  (STATUSES re-exported)
+
+
+def _now() -> float:
+    return time.time()
+
+
+class JobStore(Protocol):
+    """See the module docstring; times are Unix seconds."""
+
+    def create(self, job_id: str, request: dict, meta: dict | None = None) -> None: ...
+    def get(self, job_id: str) -> dict | None: ...
+    def request(self, job_id: str) -> dict: ...
+    def outputs(self, job_id: str) -> dict[str, Any]: ...
+    def stage_start(self, job_id: str, stage: str, item: str | None) -> bool: ...
+    def stage_end(self, job_id: str, stage: str, item: str | None, output: Any, seconds: float) -> bool: ...
+    def finish(
+        self, job_id: str, status: str, result: dict | None = None, error: str | None = None
+    ) -> bool: ...
+    def events(self, job_id: str, after: int = 0) -> list[dict]: ...
+    async def await_final(self, job_id: str, timeout: float) -> None:
+        """Return as soon as the job may have ended, or after ``timeout`` s (no polling)."""
+        ...
+
+    def active_count(self) -> int: ...
+    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None: ...
+    def get_batch(self, batch_id: str) -> dict | None: ...
+    def heartbeat(self, queue: str, worker: str, info: dict, ttl: float) -> None: ...
+    def workers(self) -> dict[str, list[dict]]: ...
+    def hit_rate_limit(self, key: str, limit: int) -> float | None: ...
+    def metrics(self) -> dict: ...
+    def ping(self) -> bool: ...
+
+
+def _key(stage: str, item: str | None) -> str:
+    return stage if item is None else f"{stage}/{item}"
+
+
+def stall_error(stall_after: float) -> str:
+    return f"no progress for {stall_after:.0f} s (a lost worker?)"
+
+
+class _StallRule:
+    """A job that has not progressed for ``stall_after`` seconds is failed by whichever read sees it first
+    (``get`` and ``active_count``, so the job view, the batch view, SSE and admission all agree)."""
+
+    stall_after: float | None = None
+
+    def _stalled(self, job: dict) -> bool:
+        return (
+            self.stall_after is not None
+            and job["status"] not in FINAL
+            and _now() - float(job["updated"]) > self.stall_after
+        )
+
+    def _fail_stalled(self, job_id: str) -> None:
+        self.finish(job_id, "failed", error=stall_error(self.stall_after or 0.0))  # type: ignore[attr-defined]
+
+
+def _event(kind: str, **fields: Any) -> dict:
+    return {"type": kind, "time": _now(), **{k: v for k, v in fields.items() if v is not None}}

@@ -21,7 +21,10 @@ def _cls(path: str) -> type:
 @pytest.mark.parametrize(
     ("table", "methods"),
     [
-        ("services.reasoner.backends", ("from_settings", "enumerate_objects", "list_parts", "select", "warm")),
+        (
+            "services.reasoner.backends",
+            ("from_settings", "enumerate_objects", "list_parts", "select", "warm"),
+        ),
         ("services.segmenter.backends", ("from_settings", "for_observation", "for_views")),
         ("services.reconstructor.backends", ("from_settings", "for_observation")),
         ("services.common.chat", ("chat",)),

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 from pydantic import ValidationError
 
+from services.cli_eval import bench_app, eval_app
 from services.common.errors import Grow2Error
 from services.common.vocab import FINAL
 
@@ -17,6 +18,8 @@ scene_app = typer.Typer(
     help="The scene kit: sample and inspect synthetic tabletop scenes.", no_args_is_help=True
 )
 app.add_typer(scene_app, name="scene")
+app.add_typer(eval_app, name="eval")
+app.add_typer(bench_app, name="bench")
 
 
 def _fail(message: str) -> None:

@@ -23,6 +23,11 @@ class SceneRef(BaseModel):
     task: str = Field(..., min_length=1, max_length=32, description="pound, cut, lift, sweep, pour, scoop, …")
     seed: int = Field(0, ge=0, le=2**31 - 1)
     occlusion: float = Field(0.0, ge=0.0, le=0.9)
+    candidates: int | None = Field(None, ge=1, le=8, description="candidate tools (default: 3–5 by seed)")
+    acceptable: int | None = Field(
+        None, ge=1, le=2, description="how many candidates suit the task (default: 1–2 by seed)"
+    )
+    distractors: int | None = Field(None, ge=0, le=4, description="other objects (default: 0–2 by seed)")
 
 
 class ObservationIn(BaseModel):
@@ -91,7 +96,7 @@ class GroundRequest(GroundFields):
     def record(self) -> dict:
         rec = super().record()
         if self.scene is not None:
-            rec["scene"] = self.scene.model_dump()
+            rec["scene"] = self.scene.model_dump(exclude_none=True)
         return rec
 
     @model_validator(mode="after")

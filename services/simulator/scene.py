@@ -218,12 +218,14 @@ def sample_scene(
     n_distractors: int | None = None,
     config: SceneSettings | None = None,
     intrinsics: Intrinsics | None = None,
+    n_acceptable: int | None = None,
 ) -> Scene:
     """Sample one scene for ``task``; the same arguments always give the same scene.
 
     ``occlusion`` in [0, 0.9] is the requested fraction of one key object (the target or an acceptable
     tool) hidden by a tall occluder from the camera; 0 adds no occluder. The measured fraction is in
-    ``scene.occlusion``.
+    ``scene.occlusion``. ``n_candidates`` tools (default 3–5 by seed), ``n_acceptable`` of them suited to
+    the task (default 1–2 by seed), ``n_distractors`` other objects (default 0–2 by seed).
     """
     try:
         spec = get_task(task)
@@ -242,7 +244,15 @@ def sample_scene(
     if n_dis < 0:
         raise SceneError(f"n_distractors must be >= 0, got {n_dis}")
     acceptable = sorted(c for c in spec.tools if c != target_cat)
-    n_ok = int(rng.integers(1, min(2, n_cand, len(acceptable)) + 1))
+    if n_acceptable is None:
+        n_ok = int(rng.integers(1, min(2, n_cand, len(acceptable)) + 1))
+    elif not 1 <= n_acceptable <= min(n_cand, len(acceptable)):
+        raise SceneError(
+            f"n_acceptable must be in [1, {min(n_cand, len(acceptable))}] for {n_cand} candidates of task "
+            f"{task!r}, got {n_acceptable}"
+        )
+    else:
+        n_ok = n_acceptable
     good = _pick(rng, acceptable, n_ok)
     others = sorted(c for c in TOOL_CATEGORIES if c not in spec.tools and c != target_cat)
     cands = good + _pick(rng, others, n_cand - n_ok)

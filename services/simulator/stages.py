@@ -23,9 +23,23 @@ from services.simulator.scene import Scene, sample_scene
 
 
 @lru_cache(maxsize=16)
-def cached_scene(task: str, seed: int, occlusion: float) -> Scene:
+def cached_scene(
+    task: str,
+    seed: int,
+    occlusion: float,
+    candidates: int | None = None,
+    acceptable: int | None = None,
+    distractors: int | None = None,
+) -> Scene:
     """Scene sampling is deterministic, so a worker keeps the last few."""
-    return sample_scene(task, seed, occlusion=occlusion)
+    return sample_scene(
+        task,
+        seed,
+        occlusion=occlusion,
+        n_candidates=candidates,
+        n_distractors=distractors,
+        n_acceptable=acceptable,
+    )
 
 
 def _from_folder(ctx, ref: dict) -> dict:
@@ -65,7 +79,14 @@ def _from_folder(ctx, ref: dict) -> dict:
 
 
 def _from_sample(ref: dict) -> dict:
-    scene = cached_scene(ref["task"], int(ref.get("seed", 0)), float(ref.get("occlusion", 0.0)))
+    scene = cached_scene(
+        ref["task"],
+        int(ref.get("seed", 0)),
+        float(ref.get("occlusion", 0.0)),
+        ref.get("candidates"),
+        ref.get("acceptable"),
+        ref.get("distractors"),
+    )
     obs = scene.render()
     return {
         "rgb": obs.rgb[0],

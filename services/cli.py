@@ -34,6 +34,9 @@ def scene_sample(
     seed: Annotated[int, typer.Option(help="Random seed; same seed → identical files.")] = 0,
     occlusion: Annotated[float, typer.Option(help="Fraction of a key object to hide, 0–0.9.")] = 0.0,
     candidates: Annotated[int | None, typer.Option(help="Number of candidate tools (default 3–5).")] = None,
+    acceptable: Annotated[
+        int | None, typer.Option(help="How many candidates suit the task (default 1–2).")
+    ] = None,
     distractors: Annotated[int | None, typer.Option(help="Number of distractors (default 0–2).")] = None,
     intrinsics: Annotated[
         str | None,
@@ -63,6 +66,7 @@ def scene_sample(
             n_candidates=candidates,
             n_distractors=distractors,
             intrinsics=intr,
+            n_acceptable=acceptable,
         )
         write_scene(scene, out, overwrite=overwrite)
     except Grow2Error as exc:

@@ -29,6 +29,12 @@ class SceneRef(BaseModel):
     )
     distractors: int | None = Field(None, ge=0, le=4, description="other objects (default: 0–2 by seed)")
 
+    @model_validator(mode="after")
+    def _acceptable_among_candidates(self) -> SceneRef:
+        if self.acceptable is not None and self.candidates is not None and self.acceptable > self.candidates:
+            raise ValueError(f"acceptable ({self.acceptable}) cannot exceed candidates ({self.candidates})")
+        return self
+
 
 class ObservationIn(BaseModel):
     """One RGB-D observation with base64 images: ``rgb`` PNG/JPEG; ``depth`` a 16-bit PNG in millimetres or

@@ -79,7 +79,7 @@ def bar_chart(path: Path, groups: dict[str, dict[str, float]], metrics: list[str
         ax.bar(x + (i - (len(metrics) - 1) / 2) * w, vals, w, label=m)
     ax.set_xticks(x, keys, rotation=30, ha="right")
     ax.set_ylim(0, 1)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()

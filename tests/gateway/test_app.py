@@ -87,6 +87,8 @@ BAD_JSON = [
     ({"scene": {"task": "juggle"}}, 422, "unknown task"),
     ({"scene": {"task": "cut", "seed": -1}}, 422, "seed"),
     ({"scene": {"task": "cut", "occlusion": 3}}, 422, "occlusion"),
+    ({"scene": {"task": "cut", "candidates": 1, "acceptable": 2}}, 422, "cannot exceed candidates"),
+    ({"scene": {"task": "cut", "candidates": 9}}, 422, "candidates"),
     ({}, 422, "exactly one of scene or observation"),
     ({"scene": {"task": "cut"}, "options": {"reconstructor": "nerf"}}, 422, "reconstructor"),
     ({"scene": {"task": "cut"}, "surprise": 1}, 422, "surprise"),

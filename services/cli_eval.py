@@ -137,3 +137,75 @@ def bench_grounding_2d(
         _fail(str(exc))
     typer.echo((out / "table.md").read_text())
     typer.echo(f"{summary['overall']['n']} scenes in {summary['seconds']} s -> {out}")
+
+
+@bench_app.command("sim-scenes")
+def bench_sim_scenes(
+    out: Annotated[Path, typer.Option(help="The scene set to write (bench/sim/scenes-v1.json).")],
+    scenes: Annotated[int, typer.Option(help="Admitted scenes per task.")] = 20,
+    tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
+    first_seed: Annotated[int, typer.Option(help="First seed tried.")] = 0,
+    max_seeds: Annotated[int, typer.Option(help="Seeds tried per task at most.")] = 200,
+) -> None:
+    """Build the physics benchmark's scene set: a scene is admitted when the oracle (ground-truth regions of
+    an acceptable tool, the same planner) succeeds in physics; the tools that did are recorded."""
+    from rich.progress import Progress
+
+    from services.benchmarks.sim import build_scene_set
+    from services.common.vocab import PLANNED_TASKS
+
+    names = PLANNED_TASKS if tasks == "all" else tuple(t.strip() for t in tasks.split(",") if t.strip())
+    bad = [t for t in names if t not in PLANNED_TASKS]
+    if bad:
+        _fail(f"unknown task(s) {bad}; one of {', '.join(PLANNED_TASKS)}")
+    with Progress(transient=False) as bar:
+        t = bar.add_task("admitting", total=len(names) * scenes)
+        doc = build_scene_set(
+            out, names, scenes, first_seed, max_seeds, progress=lambda m: bar.update(t, description=m[:60])
+        )
+    typer.echo(f"admitted {doc['admitted']} of tried {doc['tried']} in {doc['seconds']} s -> {out}")
+
+
+@bench_app.command("sim")
+def bench_sim(
+    out: Annotated[Path, typer.Option(help="Folder for episodes.jsonl, results.json, table.md, chart.png.")],
+    methods: Annotated[str, typer.Option(help="Comma-separated: oracle, random-tool, pipeline.")] = "oracle",
+    tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
+    scenes: Annotated[int, typer.Option(help="Scenes per task (from the scene set).")] = 20,
+    trials: Annotated[int, typer.Option(help="Trials (seeds) per scene.")] = 3,
+    mode: Annotated[str, typer.Option(help="attached or physical.")] = "attached",
+    scene_set: Annotated[
+        Path | None, typer.Option(help="Scene set JSON (default bench/sim/scenes-v1.json).")
+    ] = None,
+    reconstructor: Annotated[str | None, typer.Option(help="The pipeline's reconstructor.")] = None,
+) -> None:
+    """Run methods over the scene set in SAPIEN physics; resumable (finished episodes are not re-run)."""
+    from rich.progress import Progress
+
+    from services.benchmarks.sim import SCENE_SET, SimBenchSettings, run
+    from services.common.errors import Grow2Error
+    from services.common.vocab import PLANNED_TASKS
+
+    names = PLANNED_TASKS if tasks == "all" else tuple(t.strip() for t in tasks.split(",") if t.strip())
+    opts = {"reconstructor": reconstructor} if reconstructor else {}
+    try:
+        cfg = SimBenchSettings(
+            tuple(m.strip() for m in methods.split(",") if m.strip()),
+            names,
+            scenes,
+            trials,
+            mode,
+            options=opts,
+            scene_set=scene_set or SCENE_SET,
+        )
+    except ValueError as exc:
+        _fail(str(exc))
+    total = len(cfg.methods) * len(names) * scenes * trials
+    try:
+        with Progress(transient=False) as bar:
+            t = bar.add_task("episodes", total=total)
+            summary = run(out, cfg, progress=lambda m: bar.update(t, advance=1, description=m[:60]))
+    except Grow2Error as exc:
+        _fail(str(exc))
+    typer.echo((out / "table.md").read_text())
+    typer.echo(f"{summary['seconds']} s; RSS {summary['rss_mb']} MB -> {out}")

@@ -39,7 +39,8 @@ from services.evaluation.adapters import point_scores, region_heatmap, region_ma
 from services.evaluation.metrics import agd20k_scores, piad_sample
 from services.evaluation.report import bar_chart, table, write_json, write_text
 from services.pipeline.runner import context_for, run_embedded
-from services.simulator.scene import Scene, SceneError, sample_scene
+from services.simulator.scene import Scene, SceneError
+from services.simulator.stages import cached_scene
 
 SCENE_ARGS = {"candidates": 5, "acceptable": 1, "distractors": 0}
 N_POINTS = 2048
@@ -67,22 +68,18 @@ class BenchSettings:
 
 
 def _scene(task: str, seed: int, occlusion: float) -> Scene:
-    return sample_scene(
-        task,
-        seed,
-        occlusion=occlusion,
-        n_candidates=SCENE_ARGS["candidates"],
-        n_acceptable=SCENE_ARGS["acceptable"],
-        n_distractors=SCENE_ARGS["distractors"],
+    # The observe stage samples the same scene through this cache, so it is sampled once per scene.
+    return cached_scene(
+        task, seed, occlusion, SCENE_ARGS["candidates"], SCENE_ARGS["acceptable"], SCENE_ARGS["distractors"]
     )
 
 
-def ground_truth(scene: Scene) -> dict:
+def ground_truth(scene: Scene, obs=None) -> dict:
     """The acceptable tool, its function part, the part's image mask (H, W) and labelled mesh points."""
     (tool,) = scene.acceptable_tools()
     obj = next(o for o in scene.objects if o.instance_id == tool["object_id"])
     k = obj.mesh.part_names.index(tool["function_part"])
-    part_img = scene.render().part[0]
+    part_img = (obs or scene.render()).part[0]
     pts, fi = sample_surface(obj.world_vertices(), obj.mesh.faces, N_POINTS, seed=scene.seed)
     return {
         "tool": tool["category"],
@@ -95,7 +92,8 @@ def ground_truth(scene: Scene) -> dict:
 
 def score_scene(ctx, scene: Scene, job: dict) -> dict:
     """One scene's record: selection, IoU and the AGD20K- and PIAD-style metrics (see the module docstring)."""
-    gt = ground_truth(scene)
+    obs = scene.render()
+    gt = ground_truth(scene, obs)
     rec = {"task": scene.task, "seed": scene.seed, "tool_truth": gt["tool"], "part_truth": gt["part"]}
     zero = {"selection": 0.0, "IoU": 0.0}
     if job["status"] != "succeeded":
@@ -107,7 +105,6 @@ def score_scene(ctx, scene: Scene, job: dict) -> dict:
     if region is None:
         return rec | {"IoU": 0.0, "error": "no tool_function region"}
     arrays = ctx.artifacts.get_arrays(region["artifacts"]["data"])
-    obs = scene.render()
     depth = obs.depth[0]
     truth = gt["mask"]
     if sel["tool"] == gt["tool"]:

@@ -65,6 +65,13 @@ class GroundOptions(BaseModel):
     seed: int = Field(0, ge=0, le=2**31 - 1)
     points_per_region: int = Field(256, ge=0, le=20000, description="region points inlined in the result")
     masks: bool = Field(True, description="include per-object RLE masks")
+    simulate: bool = Field(
+        False, description="scene-kit scenes: execute the plan in SAPIEN physics and check the task"
+    )
+    simulate_mode: Literal["attached", "physical"] = Field(
+        "attached",
+        description="attached: the tool is fixed to the hand after a valid grasp; physical: friction only",
+    )
 
 
 class GroundFields(BaseModel):
@@ -189,6 +196,9 @@ class GroundResult(BaseModel):
     warnings: list[str]
     observation: dict[str, Any]
     answer_key: dict[str, Any] | None = None
+    simulation: dict[str, Any] | None = Field(
+        None, description="options.simulate: success, sub-flags, measures, mode, thresholds (physics)"
+    )
 
 
 class JobOut(BaseModel):

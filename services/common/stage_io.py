@@ -236,6 +236,15 @@ class PlanOut(StageOut):
     warnings: list[str] = []
 
 
+class SimulateOut(StageOut):
+    """The plan executed in physics: ``simulation`` is the episode record (success, flags, measures,
+    execution, mode, thresholds) or why it could not run."""
+
+    stage: ClassVar[str] = "simulate"
+    simulation: dict[str, Any]
+    warnings: list[str] = []
+
+
 OUTPUTS: tuple[type[StageOut], ...] = (
     ObserveOut,
     EnumerateOut,
@@ -247,4 +256,5 @@ OUTPUTS: tuple[type[StageOut], ...] = (
     SegmentPartsOut,
     FuseOut,
     PlanOut,
+    SimulateOut,
 )

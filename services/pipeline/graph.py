@@ -46,6 +46,10 @@ def _wants_plan(state: State) -> bool:
     return bool(state.options.get("plan", True))
 
 
+def _wants_simulation(state: State) -> bool:
+    return _wants_plan(state) and bool(state.options.get("simulate", False))
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("observe", "simulator", "services.simulator.stages:observe", when=lambda s: "scene" in s.request),
     Stage("enumerate", "reasoner", "services.reasoner.stages:enumerate_objects"),
@@ -59,6 +63,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("segment_parts", "segmenter", "services.segmenter.stages:segment_parts"),
     Stage("fuse", "grounder", "services.grounder.stages:fuse", fanout=_regions),
     Stage("plan", "planner", "services.planner.stages:plan", when=_wants_plan),
+    Stage("simulate", "simulator", "services.simulator.stages:simulate", when=_wants_simulation),
 )
 BY_NAME = {s.name: s for s in STAGES}
 FINISH_FN = "services.pipeline.result:assemble"

@@ -18,6 +18,7 @@ from services.common.stage_io import (
     SegmentObjectsOut,
     SegmentPartsOut,
     SelectOut,
+    SimulateOut,
     State,
 )
 from services.common.vocab import REGIONS
@@ -112,6 +113,9 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
         "warnings": warnings,
         "observation": observation_record(state).model_dump(mode="json"),
     }
+    simulated = SimulateOut.maybe(state)
+    if simulated is not None:
+        result["simulation"] = simulated.simulation
     observed = ObserveOut.maybe(state)
     if observed is not None:
         result["answer_key"] = observed.answer_key

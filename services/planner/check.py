@@ -12,7 +12,8 @@ import trimesh
 from scipy.spatial.transform import Rotation
 from trimesh.collision import CollisionManager
 
-from services.planner.motion import ARM_JOINTS, URDF, Trajectory
+from services.common.robot import ARM_JOINTS, URDF
+from services.planner.motion import Trajectory
 
 
 def _origin(el: ET.Element | None) -> np.ndarray:

@@ -15,6 +15,9 @@ class KeyPoseSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="PLANNER_", frozen=True)
 
     pound_offset: float = Field(0.08, gt=0, description="pre-pound gap between the function regions")
+    pound_depth: float = Field(
+        0.01, ge=0, le=0.05, description="post-pound: past contact by this much (a strike follows through)"
+    )
     cut_offset: float = Field(0.05, gt=0, description="pre-cut gap between the blade and the target")
     cut_depth: float = Field(0.03, gt=0, description="post-cut penetration of the tool into the target")
     insert_offset: float = Field(0.06, gt=0, description="pre-insert distance between vector origins")

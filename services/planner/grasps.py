@@ -17,7 +17,6 @@ centre.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -26,12 +25,10 @@ import trimesh
 from trimesh.collision import CollisionManager
 
 from services.common.errors import InvalidInputError
+from services.common.robot import FINGER_Z, MAX_OPENING, PANDA_DIR, TCP_Z
 from services.planner.config import GraspSettings
 
-ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
-MAX_OPENING = 0.08
-FINGER_Z = 0.0584
-TCP_Z = 0.105
+ASSETS = PANDA_DIR
 
 
 @dataclass

@@ -15,23 +15,18 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
+from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF
 from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
 
-ASSETS = Path(__file__).resolve().parent / "assets" / "panda"
-URDF, SRDF = ASSETS / "panda.urdf", ASSETS / "panda.srdf"
-ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
-HOME = np.array([0.0, -0.6, 0.0, -2.3, 0.0, 1.7, 0.785, 0.04, 0.04])
 PANDA_REACH = 0.855 + 0.105  # m, shoulder to grasp point, fully stretched
 SHOULDER = np.array([0.0, 0.0, 0.333])
-HAND_LINKS = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
 
 
 @dataclass

@@ -8,10 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory
 from services.planner.config import KeyPoseSettings, MotionSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
-from services.planner.motion import HOME, MotionResult, PandaPlanner
+from services.planner.motion import MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
 
 
@@ -42,6 +43,7 @@ class PlanOutput:
             else {
                 "T_world_ee": self.grasp.T_world_ee.tolist(),
                 "width": self.grasp.width,
+                "opening": self.grasp.opening,
                 "score": self.grasp.score,
             },
             "ee_poses": [{"name": n, "T_world_ee": T.tolist()} for n, T in self.ee_poses],

@@ -28,3 +28,41 @@ class SceneSettings:
     min_visible_pixels: int = 150
     placement_attempts: int = 200
     camera_attempts: int = 60
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """SAPIEN settings of the evaluation worker (SI units: s, N, m, kg/m³). Measured starting points
+    (ManiSkill's Panda drives, a 1/500 s step so impact forces are not washed out); printed with every
+    result."""
+
+    timestep: float = 1 / 500
+    position_iterations: int = 20
+    velocity_iterations: int = 1
+    arm_stiffness: float = 1e3
+    arm_damping: float = 1e2
+    arm_force_limit: float = 100.0
+    finger_stiffness: float = 1e3
+    finger_damping: float = 1e2
+    finger_force_limit: float = 100.0
+    finger_friction: float = 2.0
+    grip_target: float = (
+        -0.01
+    )  # per-finger position target when closed: below closed, so thin parts are squeezed
+    friction: dict | None = None  # material → (static, dynamic) friction; None: HARD/SOFT defaults below
+    restitution: float = 0.0
+    max_depenetration_velocity: float = 0.1  # m/s: resolve penetrations gently (no launches on impact)
+    angular_damping: float = (
+        1.0  # bodies' angular damping: PhysX has no rolling resistance, balls would roll on
+    )
+    settle_time: float = 0.5  # objects settle before the robot moves
+    close_time: float = 0.6  # the gripper closes while the arm holds the grasp pose
+    hold_time: float = 1.0  # after the last key pose
+    grasp_min_force: float = 0.5  # per finger, N
+    grasp_max_angle_deg: float = 85.0  # contact normal vs the finger's closing axis
+    attach_stiffness: float = 1e6  # the attached mode's hand–tool drive
+    attach_damping: float = 1e4
+
+    def material_friction(self, material: str) -> tuple[float, float]:
+        table = self.friction or {"hard": (0.6, 0.5), "soft": (0.9, 0.8)}
+        return table.get(material, (0.6, 0.5))

@@ -7,7 +7,7 @@ its xy bounding box at the origin. Every face carries a part label (an index int
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -25,7 +25,9 @@ class PartMesh:
     """A triangle mesh whose faces are labelled with named parts.
 
     vertices (V, 3) float64 m, object frame; faces (F, 3) int64; face_part (F,) int64 index into
-    ``part_names``; vertex_colors (V, 3) float64 in [0, 1].
+    ``part_names``; vertex_colors (V, 3) float64 in [0, 1]. ``pieces``: the primitives the object was built
+    from, ``(part index, vertices (n, 3), faces (m, 3))`` in the object frame — what physics makes its
+    convex collision shapes from (None for meshes read from files).
     """
 
     category: str
@@ -34,6 +36,7 @@ class PartMesh:
     face_part: np.ndarray
     part_names: list[str]
     vertex_colors: np.ndarray
+    pieces: list[tuple[int, np.ndarray, np.ndarray]] | None = field(default=None, repr=False, compare=False)
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """A trimesh (not processed, so face order and labels are kept) with a ``part`` face attribute."""
@@ -61,7 +64,7 @@ class PartMesh:
         while len(f) < min_faces:
             v, f, attrs = subdivide(v, f, vertex_attributes={"c": colors})
             colors, part = attrs["c"], np.repeat(part, 4)  # face i becomes faces 4i … 4i+3
-        return PartMesh(self.category, v, f, part, list(self.part_names), colors)
+        return PartMesh(self.category, v, f, part, list(self.part_names), colors, self.pieces)
 
     def part_areas(self) -> np.ndarray:
         """(P,) total area of each part in m²."""
@@ -191,8 +194,15 @@ class Builder:
         V = np.concatenate(verts)
         F = np.concatenate(faces)
         lo, hi = V.min(axis=0), V.max(axis=0)
-        V = V - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+        shift = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+        V = V - shift
         missing = set(range(len(self.part_names))) - set(np.unique(np.concatenate(labels)).tolist())
         if missing:
             raise InvalidInputError("parts", f"{self.category}: parts without faces: {sorted(missing)}")
-        return PartMesh(self.category, V, F, np.concatenate(labels), self.part_names, np.concatenate(colors))
+        pieces = [
+            (label, np.asarray(m.vertices, dtype=np.float64) - shift, np.asarray(m.faces, dtype=np.int64))
+            for label, m in self._pieces
+        ]
+        return PartMesh(
+            self.category, V, F, np.concatenate(labels), self.part_names, np.concatenate(colors), pieces
+        )

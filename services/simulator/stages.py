@@ -18,7 +18,16 @@ import numpy as np
 from services.common.camera import invert, transform_points
 from services.common.errors import InvalidInputError
 from services.common.images import png_bytes
-from services.common.stage_io import ObservationRecord, ObserveOut, SceneTruthRecord, State, TruthObject
+from services.common.stage_io import (
+    ObservationRecord,
+    ObserveOut,
+    PlanOut,
+    SceneTruthRecord,
+    SelectOut,
+    SimulateOut,
+    State,
+    TruthObject,
+)
 from services.simulator.scene import Scene, sample_scene
 
 
@@ -141,3 +150,37 @@ def observe(ctx, state: State, item: str | None) -> dict:
             objects=[TruthObject(**o) for o in objects],
         ),
     ).dump()
+
+
+def simulate(ctx, state: State, item: str | None) -> dict:
+    """The plan executed in SAPIEN physics on the scene it was made for, and the task checked
+    (``options.simulate``; scene-kit scenes only: physics needs the true objects)."""
+    from services.simulator.physics.episode import failed_episode, run_episode
+    from services.simulator.task_table import get_task
+
+    mode = str(state.options.get("simulate_mode", "attached"))
+    ref = state.request.get("scene") or {}
+    sel = SelectOut.of(state).selection
+    plan = (PlanOut.maybe(state) or PlanOut(plan=None)).plan
+    task = ref.get("task", sel.task_type)
+    if not ref or "archive" in ref:
+        why = (
+            "physics needs a sampled scene-kit scene (uploaded images and archived folders are not simulated)"
+        )
+        return SimulateOut(simulation=failed_episode(task, mode, "simulate", why), warnings=[why]).dump()
+    if not plan or not plan.get("success"):
+        why = (plan or {}).get("failure") or "no plan"
+        return SimulateOut(simulation=failed_episode(task, mode, "plan", why)).dump()
+    scene = cached_scene(
+        ref["task"],
+        int(ref.get("seed", 0)),
+        float(ref.get("occlusion", 0.0)),
+        ref.get("candidates"),
+        ref.get("acceptable"),
+        ref.get("distractors"),
+    )
+    target_part = get_task(scene.task).targets.get(scene.target.category, sel.target_part)
+    rec = run_episode(
+        scene, plan, sel.tool, sel.target, sel.function_part, sel.grasp_part, target_part, mode=mode
+    )
+    return SimulateOut(simulation=rec).dump()

@@ -35,7 +35,8 @@ def test_embedded_pipeline_grounds_and_plans_a_scene(tmp_path):
     assert abs(head[2] - s.target.world_vertices()[:, 2].max()) < 0.01
     assert r["plan"]["success"] and r["plan"]["trajectory"]["positions"]
     assert r["backends"]["reasoner"] == "knowledge" and "oracle" in r["backends"]["segmenter"]
-    assert set(r["timings"]) == {st.name for st in STAGES} and all(v >= 0 for v in r["timings"].values())
+    ran = {st.name for st in STAGES} - {"simulate"}  # simulate runs only with options.simulate
+    assert set(r["timings"]) == ran and all(v >= 0 for v in r["timings"].values())
     ends = [(e["stage"], e.get("item")) for e in events if e["type"] == "stage_end"]
     assert len(ends) == len(set(ends)) and ("list_parts", sel["tool"]) in ends
     # Same request, same answer.

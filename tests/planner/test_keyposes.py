@@ -31,7 +31,7 @@ def test_pound(region, variant):
     nB = target.normal()
     assert _angle(nB, [0, 0, 1]) < 5  # the peg's head faces up
     top = (target.points @ nB).max()
-    for kp, gap in zip(plan.poses, (S.pound_offset, 0.0), strict=True):
+    for kp, gap in zip(plan.poses, (S.pound_offset, -S.pound_depth), strict=True):
         _rigid(kp.M)
         face = np.array(kp.constraint["tool_face_normal"])
         assert _angle(kp.M[:3, :3] @ face, -nB) < DEG

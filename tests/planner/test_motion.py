@@ -3,8 +3,8 @@ import pytest
 import trimesh
 
 from services.common.errors import InvalidInputError
+from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory, pose_error
-from services.planner.motion import HOME
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object

@@ -22,7 +22,8 @@ def pound(
     variant: int = 0,
     grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
-    """Pre-pound: tool function normal opposite the target's, regions ``pound_offset`` apart; post: touching.
+    """Pre-pound: tool function normal opposite the target's, regions ``pound_offset`` apart; post: in contact
+    (the paper) and ``pound_depth`` further, as a strike follows through (0: exactly touching).
     The tool's striking face is a candidate from :meth:`RegionGeometry.face_normals` (variant-enumerated)."""
     lever = None if grasp is None else tool_fn.centroid - grasp.centroid
     nB = target_fn.normal()
@@ -34,13 +35,13 @@ def pound(
     low = float((rotated @ nB).min())  # tool surface lowest point along nB, relative to its centroid
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB  # in-plane position: over the target centroid
     pre = motion(R, cA, base + (top + s.pound_offset - low) * nB)
-    post = motion(R, cA, base + (top - low) * nB)
+    post = motion(R, cA, base + (top - s.pound_depth - low) * nB)
     c = {"tool_normal": (R @ nA).tolist(), "target_normal": nB.tolist(), "tool_face_normal": nA.tolist()}
     return KeyPosePlan(
         "pound",
         [
             KeyPose("pre-pound", pre, {**c, "gap": s.pound_offset}),
-            KeyPose("post-pound", post, {**c, "gap": 0.0}),
+            KeyPose("post-pound", post, {**c, "gap": -s.pound_depth}),
         ],
         variant,
     )

@@ -1,6 +1,6 @@
-"""Builds ``services/planner/assets/panda/`` from the pybullet wheel's Franka Panda (Apache-2.0).
+"""Builds ``services/common/assets/panda/`` from the pybullet wheel's Franka Panda (Apache-2.0).
 
-Run once (the output is committed): ``python -m services.planner.assets.build_panda``.
+Run once (the output is committed): ``python -m services.common.assets.build_panda``.
 
 1. Copies ``pybullet_data/franka_panda/panda.urdf`` with its LICENSE, dropping ``<visual>`` elements
    (planning and collision checking need only collision geometry; it keeps the repo small).

@@ -1,0 +1,398 @@
+"""The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
+executed in SAPIEN and checked (``services.simulator.physics``).
+
+**Scene set** (``bench/sim/scenes-v1.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
+seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in physics with
+one of its acceptable tools when the set is built; the tools that did are recorded.
+
+**Methods** (all with the same planner and physics):
+
+- ``oracle``: the ground-truth part regions of the first admitted tool (upper bound);
+- ``random-tool``: a uniformly chosen candidate tool (seeded per trial) with its ground-truth parts — its
+  task-table parts when it is acceptable, else its ``handle`` (or first) part as the grasp and its largest
+  other part as the function part (lower bound);
+- ``pipeline``: the whole stage graph on the embedded default (or whatever backends this process is
+  configured for), its plan executed.
+
+``single-view`` and ``icp-oneshot`` are named by the issue but not built yet: asking for them is an error.
+Each episode (method × scene × trial) is one record in ``DIR/episodes.jsonl``, appended when it ends (a
+rerun skips the ones there); ``DIR/results.json`` holds ``{"methods": {METHOD: {TASK: {"success", "std",
+"n"}, "average"}}, "mode", "thresholds", "failures"}`` beside ``table.md`` and ``chart.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from services.common.errors import InvalidInputError
+from services.common.vocab import PLANNED_TASKS
+from services.evaluation.report import bar_chart, write_json, write_text
+from services.simulator.physics.episode import failed_episode, run_episode
+from services.simulator.physics.tasks import TaskThresholds
+from services.simulator.scene import Scene, SceneError
+from services.simulator.stages import cached_scene
+from services.simulator.task_table import get_task
+
+METHODS = ("oracle", "random-tool", "pipeline")
+PLANNED_METHODS = ("single-view", "icp-oneshot")  # named by the issue, not built yet
+SCENE_SET = Path(__file__).resolve().parents[2] / "bench" / "sim" / "scenes-v1.json"
+
+
+def _world_mesh(o) -> trimesh.Trimesh:
+    return trimesh.Trimesh(o.world_vertices(), o.mesh.faces, process=False)
+
+
+def _region(o, part: str, n: int = 3000):
+    from services.planner.skills import RegionGeometry
+
+    faces = o.mesh.faces[o.mesh.face_part == o.mesh.part_names.index(part)]
+    return RegionGeometry.from_faces(o.world_vertices(), faces, n)
+
+
+def scene_of(task: str, seed: int) -> Scene:
+    return cached_scene(task, seed, 0.0)
+
+
+def guess_parts(o) -> tuple[str, str]:
+    """(grasp, function) parts of a tool the task table does not list: the ``handle`` (or first part) and
+    the largest other part (or the same when it has one)."""
+    names = o.mesh.part_names
+    grasp = "handle" if "handle" in names else names[0]
+    others = [n for n in names if n != grasp]
+    if not others:
+        return grasp, grasp
+    areas = o.mesh.part_areas()
+    return grasp, max(others, key=lambda n: areas[names.index(n)])
+
+
+def plan_with_truth(
+    scene: Scene, tool_cat: str, grasp: str, function: str, seed: int, timeout: float
+) -> dict:
+    """The planner on ground-truth regions (world frame) of ``tool_cat`` and the target's task part."""
+    from services.planner.config import MotionSettings
+    from services.planner.tool_use import plan_tool_use
+
+    tool = next(o for o in scene.objects if o.category == tool_cat)
+    tgt = scene.target
+    tpart = get_task(scene.task).targets[tgt.category]
+    others = [
+        _world_mesh(o) for o in scene.objects if o.instance_id not in (tool.instance_id, tgt.instance_id)
+    ]
+    try:
+        out = plan_tool_use(
+            scene.task,
+            _world_mesh(tool),
+            _world_mesh(tgt),
+            _region(tool, grasp),
+            _region(tool, function),
+            _region(tgt, tpart),
+            others,
+            motion=MotionSettings(timeout=timeout, seed=seed),
+        )
+    except InvalidInputError as exc:
+        return {"success": False, "failure": str(exc), "trajectory": None}
+    return out.to_dict()
+
+
+def _failure_stage(plan: dict) -> str:
+    why = (plan or {}).get("failure") or ""
+    return "no grasp" if "no collision-free grasp" in why else "no motion plan"
+
+
+def truth_episode(
+    scene: Scene, tool_cat: str, mode: str, seed: int, timeout: float, th: TaskThresholds
+) -> dict:
+    """Plan on the ground-truth parts of ``tool_cat`` and execute; the record names the tool."""
+    spec = get_task(scene.task)
+    tool = next(o for o in scene.objects if o.category == tool_cat)
+    if tool_cat in spec.tools:
+        grasp, function = spec.tools[tool_cat].grasp_part, spec.tools[tool_cat].function_part
+    else:
+        grasp, function = guess_parts(tool)
+    tpart = spec.targets[scene.target.category]
+    t = time.perf_counter()
+    plan = plan_with_truth(scene, tool_cat, grasp, function, seed, timeout)
+    t_plan = time.perf_counter() - t
+    if not plan.get("success"):
+        rec = failed_episode(scene.task, mode, _failure_stage(plan), plan.get("failure") or "no plan")
+    else:
+        rec = run_episode(
+            scene, plan, tool_cat, scene.target.category, function, grasp, tpart, mode, thresholds=th
+        )
+        if not rec["success"]:
+            ex = rec.get("execution") or {}
+            rec["failure_stage"] = "grasp lost" if ex.get("failure") else "task criterion unmet"
+    return rec | {"tool": tool_cat, "planning_s": round(t_plan, 3)}
+
+
+@dataclass
+class SimBenchSettings:
+    methods: tuple[str, ...] = ("oracle",)
+    tasks: tuple[str, ...] = PLANNED_TASKS
+    scenes: int = 20
+    trials: int = 3
+    mode: str = "attached"
+    plan_timeout: float = 10.0
+    options: dict = field(default_factory=dict)  # the pipeline's job options (e.g. reconstructor)
+    scene_set: Path = SCENE_SET
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad:
+            later = [m for m in bad if m in PLANNED_METHODS]
+            raise ValueError(
+                f"unknown method(s) {bad}; available: {', '.join(METHODS)}"
+                + (f" ({', '.join(later)} not built yet)" if later else "")
+            )
+        bad = [t for t in self.tasks if t not in PLANNED_TASKS]
+        if bad:
+            raise ValueError(f"unknown task(s) {bad}; one of {', '.join(PLANNED_TASKS)}")
+        if not 1 <= self.scenes <= 100 or not 1 <= self.trials <= 10:
+            raise ValueError("scenes must be in [1, 100] and trials in [1, 10]")
+        if self.mode not in ("attached", "physical"):
+            raise ValueError(f"mode must be attached or physical, got {self.mode!r}")
+
+
+def load_scene_set(path: Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidInputError("scene_set", f"{path}: no such file (build it with `grow2 bench sim-scenes`)")
+    return json.loads(path.read_text())
+
+
+def build_scene_set(
+    out: Path,
+    tasks: tuple[str, ...] = PLANNED_TASKS,
+    per_task: int = 20,
+    first_seed: int = 0,
+    max_seeds: int = 200,
+    mode: str = "attached",
+    timeout: float = 10.0,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON)."""
+    th = TaskThresholds()
+    scenes, tried = [], defaultdict(int)
+    t0 = time.perf_counter()
+    for task in tasks:
+        got, seed = 0, first_seed
+        while got < per_task and seed < first_seed + max_seeds:
+            tried[task] += 1
+            try:
+                s = scene_of(task, seed)
+            except SceneError:
+                seed += 1
+                continue
+            ok = []
+            for acc in s.acceptable_tools():
+                rec = truth_episode(s, acc["category"], mode, 0, timeout, th)
+                if rec["success"]:
+                    ok.append(acc["category"])
+            if ok:
+                scenes.append({"task": task, "seed": seed, "target": s.target.category, "tools_ok": ok})
+                got += 1
+            if progress:
+                progress(f"{task} seed {seed}: {'admitted ' + ','.join(ok) if ok else 'rejected'}")
+            seed += 1
+    doc = {
+        "version": 1,
+        "built_with": {"method": "oracle", "mode": mode, "plan_timeout": timeout, "thresholds": th.to_dict()},
+        "tried": dict(tried),
+        "admitted": {t: sum(s["task"] == t for s in scenes) for t in tasks},
+        "seconds": round(time.perf_counter() - t0, 1),
+        "scenes": scenes,
+    }
+    write_json(out, doc)
+    return doc
+
+
+def _pipeline_episode(ctx, scene: Scene, entry: dict, cfg: SimBenchSettings, trial: int) -> dict:
+    from services.common.schemas import GroundRequest
+    from services.pipeline.runner import run_embedded
+
+    body = {
+        "scene": {"task": entry["task"], "seed": entry["seed"]},
+        "options": {"plan": True, "simulate": True, "simulate_mode": cfg.mode, "seed": trial, **cfg.options},
+    }
+    job = run_embedded(
+        ctx, GroundRequest.model_validate(body).record(), f"sim-{entry['task']}-{entry['seed']}-{trial}"
+    )
+    if job["status"] != "succeeded":
+        return failed_episode(entry["task"], cfg.mode, "pipeline", job.get("error") or job["status"])
+    res = job["result"]
+    tool = res["selection"]["tool"]
+    acceptable = set(res.get("answer_key", {}).get("acceptable_tools", []))
+    sim = res.get("simulation") or failed_episode(entry["task"], cfg.mode, "plan", "no simulation")
+    rec = dict(sim) | {"tool": tool, "timings": res.get("timings", {})}
+    if not rec["success"]:
+        if tool not in acceptable:
+            rec["failure_stage"] = "wrong tool"
+        elif len(res["regions"]) < 3:
+            rec["failure_stage"] = "region off"
+        elif not (res.get("plan") or {}).get("success"):
+            rec["failure_stage"] = _failure_stage(res.get("plan"))
+        elif (sim.get("execution") or {}).get("failure"):
+            rec["failure_stage"] = "grasp lost"
+        else:
+            rec.setdefault("failure_stage", "task criterion unmet")
+    return rec
+
+
+def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None = None) -> dict:
+    """Run every (method, scene, trial) episode not yet in ``out/episodes.jsonl`` and summarise."""
+    from services.common.settings import Settings
+    from services.pipeline.runner import context_for
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = load_scene_set(cfg.scene_set)
+    entries = {t: [s for s in doc["scenes"] if s["task"] == t][: cfg.scenes] for t in cfg.tasks}
+    for t, es in entries.items():
+        if len(es) < cfg.scenes:
+            raise InvalidInputError(
+                "scenes", f"the scene set has {len(es)} {t} scenes, asked for {cfg.scenes}"
+            )
+    episodes = out / "episodes.jsonl"
+    done = {}
+    if episodes.exists():
+        for line in episodes.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                done[(r["method"], r["task"], r["seed"], r["trial"])] = r
+    th = TaskThresholds()
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=out / "artifacts"))
+    rss0 = _rss_mb()
+    t0 = time.perf_counter()
+    records = []
+    for method in cfg.methods:
+        for task in cfg.tasks:
+            for entry in entries[task]:
+                for trial in range(cfg.trials):
+                    key = (method, task, entry["seed"], trial)
+                    if key in done:
+                        records.append(done[key])
+                        continue
+                    scene = scene_of(task, entry["seed"])
+                    t = time.perf_counter()
+                    if method == "oracle":
+                        rec = truth_episode(
+                            scene, entry["tools_ok"][0], cfg.mode, trial, cfg.plan_timeout, th
+                        )
+                    elif method == "random-tool":
+                        rng = np.random.default_rng([entry["seed"], trial, 7])
+                        cands = sorted(o.category for o in scene.objects if o.role == "candidate")
+                        rec = truth_episode(
+                            scene, cands[int(rng.integers(len(cands)))], cfg.mode, trial, cfg.plan_timeout, th
+                        )
+                    else:
+                        rec = _pipeline_episode(ctx, scene, entry, cfg, trial)
+                    rec = {k: v for k, v in rec.items() if k != "key_frames"} | {
+                        "method": method,
+                        "task": task,
+                        "seed": entry["seed"],
+                        "trial": trial,
+                        "episode_s": round(time.perf_counter() - t, 3),
+                    }
+                    with episodes.open("a") as f:
+                        f.write(json.dumps(rec) + "\n")
+                    records.append(rec)
+                    if progress:
+                        progress(
+                            f"{method} {task} {entry['seed']}/{trial}: {'ok' if rec['success'] else rec.get('failure_stage', 'fail')}"
+                        )
+    summary = summarise(records, cfg) | {
+        "seconds": round(time.perf_counter() - t0, 1),
+        "rss_mb": {"start": rss0, "end": _rss_mb()},
+        "scene_set": str(cfg.scene_set.name),
+    }
+    write_json(out / "results.json", summary)
+    write_text(out / "table.md", table(summary))
+    bar_chart(
+        out / "chart.png",
+        {t: {m: summary["methods"][m][t]["success"] for m in cfg.methods} for t in cfg.tasks},
+        list(cfg.methods),
+        f"Physics success per task ({cfg.mode} mode)",
+    )
+    return summary
+
+
+def _rss_mb() -> float:
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    return float("nan")
+
+
+def summarise(records: list[dict], cfg: SimBenchSettings) -> dict:
+    """Per method and task: mean success over trials (each trial's rate over scenes) ± std; the average
+    over tasks; failures by stage; time per episode split into pipeline / planning / physics."""
+    methods: dict = {}
+    failures: dict = {}
+    times: dict = {}
+    for m in cfg.methods:
+        per = {}
+        for t in cfg.tasks:
+            rs = [r for r in records if r["method"] == m and r["task"] == t]
+            rates = [np.mean([r["success"] for r in rs if r["trial"] == k]) for k in range(cfg.trials)]
+            rates = [x for x in rates if np.isfinite(x)]
+            per[t] = {
+                "success": float(np.mean(rates)) if rates else float("nan"),
+                "std": float(np.std(rates)) if rates else float("nan"),
+                "n": len(rs),
+            }
+        per["average"] = float(np.mean([per[t]["success"] for t in cfg.tasks]))
+        methods[m] = per
+        rs = [r for r in records if r["method"] == m]
+        f = defaultdict(int)
+        for r in rs:
+            if not r["success"]:
+                f[r.get("failure_stage", "task criterion unmet")] += 1
+        failures[m] = dict(f)
+        times[m] = {
+            "episode_s": float(np.mean([r["episode_s"] for r in rs])) if rs else float("nan"),
+            "physics_s": float(np.mean([r.get("seconds", 0.0) for r in rs])) if rs else float("nan"),
+            "planning_s": float(
+                np.mean([r.get("planning_s", (r.get("timings") or {}).get("plan", 0.0)) for r in rs])
+            )
+            if rs
+            else float("nan"),
+        }
+    return {
+        "methods": methods,
+        "failures": failures,
+        "times": times,
+        "mode": cfg.mode,
+        "trials": cfg.trials,
+        "scenes_per_task": cfg.scenes,
+        "thresholds": TaskThresholds().to_dict(),
+    }
+
+
+def table(summary: dict) -> str:
+    """The paper's Table 3 shape: success (%) per task ± std over trials, and the average."""
+    tasks = [t for t in PLANNED_TASKS if t in next(iter(summary["methods"].values()))]
+    head = "| Method | " + " | ".join(t.capitalize() for t in tasks) + " | Average |"
+    lines = [
+        f"Physics success rates (%), {summary['mode']} mode, {summary['scenes_per_task']} scenes per task, "
+        f"{summary['trials']} trial(s); ± std over trials.\n",
+        head,
+        "|" + "---|" * (len(tasks) + 2),
+    ]
+    for m, per in summary["methods"].items():
+        cells = [f"{100 * per[t]['success']:.1f} ± {100 * per[t]['std']:.1f}" for t in tasks]
+        lines.append(f"| {m} | " + " | ".join(cells) + f" | {100 * per['average']:.1f} |")
+    lines.append(
+        "\nFailures by stage: " + "; ".join(f"{m}: {dict(f)}" for m, f in summary["failures"].items())
+    )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,100 @@
+"""Cut.
+
+Description: bring the tool's sharp function part down through the target (a cake, bread, dough…).
+
+Randomisation: the scene kit's.
+
+Model: rigid bodies cannot be cut, so the tool and the target do not collide (both are in one collision
+group that ignores itself) and the check measures the blade's path: every step 800 surface points of the
+tool's function part are expressed in the target's frame; a point inside the target's footprint (its object-frame
+bounding box in x, y) and below its top has entered it.
+
+Success: the function part went at least ``cut_min_depth`` below the target's top, its entered vertices
+spanned at least ``cut_min_width_fraction`` of the shorter of the target's extent and the blade's along the
+blade's long axis (a short blade cuts a wide cake as far as it reaches), and the grasp part (the handle)
+never entered the target.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.common.geometry import sample_surface
+from services.simulator.physics.tasks import task
+from services.simulator.physics.tasks.base import TaskCheck, TaskContext, TaskResult
+from services.simulator.physics.world import PhysicsWorld
+
+NO_SELF = 1 << 29  # collision group 2 bit: shapes that share it never collide
+
+
+def _samples(mesh, part: int, n: int = 800) -> np.ndarray:
+    """(n, 3) area-uniform surface points of one part (object frame); none when the part does not exist."""
+    faces = mesh.faces[mesh.face_part == part]
+    if len(faces) == 0:
+        return np.zeros((0, 3))
+    return sample_surface(mesh.vertices, faces, n, seed=0)[0]
+
+
+def _ignore_each_other(*bodies) -> None:
+    for b in bodies:
+        for sh in b.component.get_collision_shapes():
+            g = list(sh.get_collision_groups())
+            g[2] |= NO_SELF
+            sh.set_collision_groups(g)
+
+
+@task("cut")
+class Cut(TaskCheck):
+    def setup(self, world: PhysicsWorld, ctx: TaskContext) -> None:
+        super().setup(world, ctx)
+        _ignore_each_other(ctx.tool, ctx.target)
+        m = ctx.target.mesh
+        self.lo, self.hi = m.vertices.min(axis=0), m.vertices.max(axis=0)
+        tm = ctx.tool.mesh
+        self.fn_local = _samples(tm, ctx.tool_function)
+        self.grasp_local = _samples(tm, ctx.tool_grasp)
+        self.depth = 0.0
+        self.handle_in = False
+        self.entered: list[np.ndarray] = []
+        self.axis = None
+
+    def _in_target(self, local_tool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose
+        p = local_tool @ T[:3, :3].T + T[:3, 3]
+        inside = (
+            (p[:, 0] >= self.lo[0])
+            & (p[:, 0] <= self.hi[0])
+            & (p[:, 1] >= self.lo[1])
+            & (p[:, 1] <= self.hi[1])
+        )
+        return p, inside & (p[:, 2] < self.hi[2])
+
+    def on_step(self, world: PhysicsWorld, segment: str) -> None:
+        p, inside = self._in_target(self.fn_local)
+        if self.axis is None and len(p) > 2:
+            c = p[:, :2] - p[:, :2].mean(axis=0)
+            self.axis = np.linalg.svd(c, full_matrices=False)[2][0]
+            self.blade_length = float(np.ptp(p[:, :2] @ self.axis))
+        if inside.any():
+            self.depth = max(self.depth, float(self.hi[2] - p[inside, 2].min()))
+            self.entered.append(p[inside, :2])
+        if not self.handle_in and len(self.grasp_local):
+            _, g_in = self._in_target(self.grasp_local)
+            self.handle_in = bool(g_in.any())
+
+    def evaluate(self, world: PhysicsWorld, execution) -> TaskResult:
+        th = self.th
+        width_frac = 0.0
+        if self.entered and self.axis is not None:
+            pts = np.concatenate(self.entered)
+            a = self.axis
+            ext = np.abs(a[0]) * (self.hi[0] - self.lo[0]) + np.abs(a[1]) * (self.hi[1] - self.lo[1])
+            ext = min(ext, self.blade_length)
+            proj = pts @ a
+            width_frac = float(np.ptp(proj) / ext) if ext > 0 else 0.0
+        flags = {
+            "deep_enough": self.depth >= th.cut_min_depth,
+            "wide_enough": width_frac >= th.cut_min_width_fraction,
+            "handle_stayed_out": not self.handle_in,
+        }
+        return TaskResult(all(flags.values()), flags, {"depth_m": self.depth, "width_fraction": width_frac})

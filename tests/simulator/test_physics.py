@@ -224,7 +224,9 @@ def _lift_world(under: bool):
     sd = build_object("screwdriver", 0)
     s_lo, s_hi = _part_x(sd, "shaft")
     shaft_mid = (s_lo + s_hi) / 2  # along the tool's x
-    centre = top + (0.0 if under else 0.15) * (np.array([1.0, 0.0, 0.0]) if across[1] else np.array([0.0, 1.0, 0.0]))
+    centre = top + (0.0 if under else 0.15) * (
+        np.array([1.0, 0.0, 0.0]) if across[1] else np.array([0.0, 1.0, 0.0])
+    )
     origin = centre - rz @ np.array([shaft_mid, 0.0, 0.0])
     tool = _body(w, "screwdriver", T=_at(origin[0], origin[1], top[2] - 0.035, rz))
     check = get_task_check("lift")

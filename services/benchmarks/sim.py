@@ -108,9 +108,16 @@ def _failure_stage(plan: dict) -> str:
 
 
 def truth_episode(
-    scene: Scene, tool_cat: str, mode: str, seed: int, timeout: float, th: TaskThresholds
+    scene: Scene,
+    tool_cat: str,
+    mode: str,
+    seed: int,
+    timeout: float,
+    th: TaskThresholds,
+    frames: bool = False,
 ) -> dict:
-    """Plan on the ground-truth parts of ``tool_cat`` and execute; the record names the tool."""
+    """Plan on the ground-truth parts of ``tool_cat`` and execute; the record names the tool (and, with
+    ``frames``, carries the key frames for pictures)."""
     spec = get_task(scene.task)
     tool = next(o for o in scene.objects if o.category == tool_cat)
     if tool_cat in spec.tools:
@@ -125,7 +132,16 @@ def truth_episode(
         rec = failed_episode(scene.task, mode, _failure_stage(plan), plan.get("failure") or "no plan")
     else:
         rec = run_episode(
-            scene, plan, tool_cat, scene.target.category, function, grasp, tpart, mode, thresholds=th
+            scene,
+            plan,
+            tool_cat,
+            scene.target.category,
+            function,
+            grasp,
+            tpart,
+            mode,
+            thresholds=th,
+            frames=frames,
         )
         if not rec["success"]:
             ex = rec.get("execution") or {}
@@ -282,18 +298,24 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                         continue
                     scene = scene_of(task, entry["seed"])
                     t = time.perf_counter()
+                    picture = trial == 0 and entry is entries[task][0]  # one picture per method and task
                     if method == "oracle":
                         rec = truth_episode(
-                            scene, entry["tools_ok"][0], cfg.mode, trial, cfg.plan_timeout, th
+                            scene, entry["tools_ok"][0], cfg.mode, trial, cfg.plan_timeout, th, picture
                         )
                     elif method == "random-tool":
                         rng = np.random.default_rng([entry["seed"], trial, 7])
                         cands = sorted(o.category for o in scene.objects if o.role == "candidate")
-                        rec = truth_episode(
-                            scene, cands[int(rng.integers(len(cands)))], cfg.mode, trial, cfg.plan_timeout, th
-                        )
+                        tool = cands[int(rng.integers(len(cands)))]
+                        rec = truth_episode(scene, tool, cfg.mode, trial, cfg.plan_timeout, th, picture)
                     else:
                         rec = _pipeline_episode(ctx, scene, entry, cfg, trial)
+                    if rec.get("key_frames"):
+                        from services.simulator.physics.pictures import episode_pictures
+
+                        stem = out / "pictures" / f"{method}-{task}-{entry['seed']}"
+                        png, gif = episode_pictures(scene, rec["key_frames"], stem)
+                        rec["pictures"] = [str(png.relative_to(out)), str(gif.relative_to(out))]
                     rec = {k: v for k, v in rec.items() if k != "key_frames"} | {
                         "method": method,
                         "task": task,
@@ -308,7 +330,9 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                         progress(
                             f"{method} {task} {entry['seed']}/{trial}: {'ok' if rec['success'] else rec.get('failure_stage', 'fail')}"
                         )
+    pictures = {f"{r['method']}/{r['task']}": r["pictures"] for r in records if r.get("pictures")}
     summary = summarise(records, cfg) | {
+        "pictures": pictures,
         "seconds": round(time.perf_counter() - t0, 1),
         "rss_mb": {"start": rss0, "end": _rss_mb()},
         "scene_set": str(cfg.scene_set.name),
@@ -395,4 +419,7 @@ def table(summary: dict) -> str:
     lines.append(
         "\nFailures by stage: " + "; ".join(f"{m}: {dict(f)}" for m, f in summary["failures"].items())
     )
+    if summary.get("pictures"):
+        links = ", ".join(f"[{k}]({v[0]}) ([gif]({v[1]}))" for k, v in summary["pictures"].items())
+        lines.append("\nEpisode pictures (key frames): " + links)
     return "\n".join(lines) + "\n"

@@ -21,6 +21,7 @@ from services.common.robot import ARM_JOINTS, FINGER_LINKS, HOME, MAX_OPENING
 from services.simulator.physics.world import Body, PhysicsWorld
 
 MODES = ("physical", "attached")
+ROBOT_LINKS = [f"panda_link{i}" for i in range(8)] + ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
 Monitor = Callable[[PhysicsWorld, str], None]
 
 
@@ -35,7 +36,7 @@ class Execution:
     slip_deg: float = 0.0
     slip_m: float = 0.0
     segments: list[str] = field(default_factory=list)
-    key_frames: list[tuple[str, dict[str, list]]] = field(default_factory=list)
+    key_frames: list[tuple[str, dict[str, list]]] = field(default_factory=list)  # "panda:<link>" too
     failure: str | None = None
     seconds: float = 0.0
 
@@ -106,7 +107,9 @@ def execute(
     sub = max(1, round(float(np.median(np.diff(t))) / s.timestep))
 
     def frame(name: str) -> None:
-        ex.key_frames.append((name, {b: bd.pose.tolist() for b, bd in world.bodies.items()}))
+        poses = {b: bd.pose.tolist() for b, bd in world.bodies.items()}
+        poses |= {f"panda:{n}": panda.link_pose(n).tolist() for n in ROBOT_LINKS}
+        ex.key_frames.append((name, poses))
 
     for name, a, b in segs:
         ex.segments.append(name)

@@ -1,0 +1,59 @@
+"""The physics benchmark end to end on a tiny scene set, and the simulate stage through the stage graph."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("sapien")
+
+from services.benchmarks.sim import SimBenchSettings, build_scene_set, run
+
+pytestmark = pytest.mark.slow
+
+
+def test_scene_set_admission_benchmark_run_and_resume(tmp_path):
+    sset = tmp_path / "scenes.json"
+    doc = build_scene_set(sset, ("pound",), per_task=1, first_seed=1, max_seeds=4)
+    assert doc["admitted"] == {"pound": 1} and doc["scenes"][0]["tools_ok"]
+    assert json.loads(sset.read_text())["built_with"]["method"] == "oracle"
+    cfg = SimBenchSettings(("oracle", "random-tool"), ("pound",), scenes=1, trials=1, scene_set=sset)
+    out = tmp_path / "run"
+    summary = run(out, cfg)
+    assert summary["methods"]["oracle"]["pound"]["success"] == 1.0  # admitted means the oracle succeeded
+    assert set(summary["methods"]) == {"oracle", "random-tool"} and summary["mode"] == "attached"
+    res = json.loads((out / "results.json").read_text())
+    assert 0.0 <= res["methods"]["random-tool"]["average"] <= 1.0 and "pound_min_depth" in res["thresholds"]
+    assert "| oracle |" in (out / "table.md").read_text() and (out / "chart.png").exists()
+    assert (out / "pictures" / "oracle-pound-1.png").exists() and (out / "pictures" / "oracle-pound-1.gif").exists()
+    before = (out / "episodes.jsonl").read_text()
+    run(out, cfg)  # resumes: nothing re-run
+    assert (out / "episodes.jsonl").read_text() == before
+
+
+def test_bad_benchmark_requests_name_the_problem():
+    with pytest.raises(ValueError, match="icp-oneshot not built yet"):
+        SimBenchSettings(("icp-oneshot",))
+    with pytest.raises(ValueError, match="unknown task"):
+        SimBenchSettings(tasks=("stir",))
+    with pytest.raises(ValueError, match="scenes must be in"):
+        SimBenchSettings(scenes=0)
+
+
+def test_a_ground_request_with_simulate_executes_its_plan_in_physics(tmp_path):
+    from services.common.schemas import GroundRequest
+    from services.common.settings import Settings
+    from services.pipeline.runner import context_for, run_embedded
+
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp_path / "art"))
+    req = GroundRequest(
+        scene={"task": "pound", "seed": 1}, options={"reconstructor": "oracle", "simulate": True}
+    )
+    job = run_embedded(ctx, req.record())
+    assert job["status"] == "succeeded", job["error"]
+    r = job["result"]
+    sim = r["simulation"]
+    assert r["plan"]["success"] and sim["mode"] == "attached" and sim["execution"]["grasp_ok"]
+    assert sim["success"] and sim["flags"]["driven_down"] and sim["measures"]["depth_m"] >= 0.005
+    assert "simulate" in r["timings"]

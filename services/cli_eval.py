@@ -158,11 +158,14 @@ def bench_sim_scenes(
     bad = [t for t in names if t not in PLANNED_TASKS]
     if bad:
         _fail(f"unknown task(s) {bad}; one of {', '.join(PLANNED_TASKS)}")
+
+    def say(msg: str) -> None:
+        bar.update(t, description=msg[:60])
+        bar.console.log(msg)
+
     with Progress(transient=False) as bar:
         t = bar.add_task("admitting", total=len(names) * scenes)
-        doc = build_scene_set(
-            out, names, scenes, first_seed, max_seeds, progress=lambda m: bar.update(t, description=m[:60])
-        )
+        doc = build_scene_set(out, names, scenes, first_seed, max_seeds, progress=say)
     typer.echo(f"admitted {doc['admitted']} of tried {doc['tried']} in {doc['seconds']} s -> {out}")
 
 

@@ -194,38 +194,47 @@ def build_scene_set(
     timeout: float = 10.0,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
-    """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON)."""
+    """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON) after
+    every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it."""
     th = TaskThresholds()
-    scenes, tried = [], defaultdict(int)
+    built_with = {"method": "oracle", "mode": mode, "plan_timeout": timeout, "thresholds": th.to_dict()}
+    doc = {"version": 1, "built_with": built_with, "tried": {}, "rejected": {}, "scenes": []}
+    if Path(out).is_file():
+        old = json.loads(Path(out).read_text())
+        if old.get("built_with") == built_with:
+            doc = old | {"rejected": old.get("rejected", {})}
     t0 = time.perf_counter()
     for task in tasks:
-        got, seed = 0, first_seed
+        seen = {s["seed"] for s in doc["scenes"] if s["task"] == task} | set(doc["rejected"].get(task, []))
+        got = sum(s["task"] == task for s in doc["scenes"])
+        seed = first_seed
         while got < per_task and seed < first_seed + max_seeds:
-            tried[task] += 1
-            try:
-                s = scene_of(task, seed)
-            except SceneError:
+            if seed in seen:
                 seed += 1
                 continue
+            doc["tried"][task] = doc["tried"].get(task, 0) + 1
             ok = []
-            for acc in s.acceptable_tools():
-                rec = truth_episode(s, acc["category"], mode, 0, timeout, th)
-                if rec["success"]:
-                    ok.append(acc["category"])
+            try:
+                s = scene_of(task, seed)
+                for acc in s.acceptable_tools():
+                    if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]:
+                        ok.append(acc["category"])
+            except SceneError:
+                pass
             if ok:
-                scenes.append({"task": task, "seed": seed, "target": s.target.category, "tools_ok": ok})
+                doc["scenes"].append(
+                    {"task": task, "seed": seed, "target": s.target.category, "tools_ok": ok}
+                )
                 got += 1
+            else:
+                doc["rejected"].setdefault(task, []).append(seed)
+            doc["admitted"] = {t: sum(x["task"] == t for x in doc["scenes"]) for t in tasks}
+            write_json(out, doc)
             if progress:
                 progress(f"{task} seed {seed}: {'admitted ' + ','.join(ok) if ok else 'rejected'}")
             seed += 1
-    doc = {
-        "version": 1,
-        "built_with": {"method": "oracle", "mode": mode, "plan_timeout": timeout, "thresholds": th.to_dict()},
-        "tried": dict(tried),
-        "admitted": {t: sum(s["task"] == t for s in scenes) for t in tasks},
-        "seconds": round(time.perf_counter() - t0, 1),
-        "scenes": scenes,
-    }
+    doc["admitted"] = {t: sum(x["task"] == t for x in doc["scenes"]) for t in tasks}
+    doc["seconds"] = round(doc.get("seconds", 0.0) + time.perf_counter() - t0, 1)
     write_json(out, doc)
     return doc
 

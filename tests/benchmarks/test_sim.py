@@ -26,7 +26,9 @@ def test_scene_set_admission_benchmark_run_and_resume(tmp_path):
     res = json.loads((out / "results.json").read_text())
     assert 0.0 <= res["methods"]["random-tool"]["average"] <= 1.0 and "pound_min_depth" in res["thresholds"]
     assert "| oracle |" in (out / "table.md").read_text() and (out / "chart.png").exists()
-    assert (out / "pictures" / "oracle-pound-1.png").exists() and (out / "pictures" / "oracle-pound-1.gif").exists()
+    assert (out / "pictures" / "oracle-pound-1.png").exists() and (
+        out / "pictures" / "oracle-pound-1.gif"
+    ).exists()
     before = (out / "episodes.jsonl").read_text()
     run(out, cfg)  # resumes: nothing re-run
     assert (out / "episodes.jsonl").read_text() == before

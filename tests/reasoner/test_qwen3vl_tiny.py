@@ -27,11 +27,20 @@ def _png(h=64, w=96):
     return buf.getvalue()
 
 
-def test_chat_with_an_image_generates_bounded_text(vlm):
+def test_chat_with_an_image_generates_bounded_text(vlm, monkeypatch):
+    # Count the tokens generate() really adds (re-tokenising decoded noise is not a bound: random byte
+    # tokens decode to replacement characters that tokenise into more tokens).
+    real, seen = vlm.model.generate, {}
+
+    def spy(**kw):
+        out = real(**kw)
+        seen["new"] = out.shape[1] - kw["input_ids"].shape[1]
+        return out
+
+    monkeypatch.setattr(vlm.model, "generate", spy)
     out = vlm.chat("You are a vision assistant.", "List the objects.", [_png()])
     assert isinstance(out, str)
-    ids = vlm.processor.tokenizer(out, add_special_tokens=False)["input_ids"]
-    assert len(ids) <= 6 + 2  # max_new_tokens (decoding may merge or split a byte or two)
+    assert 1 <= seen["new"] <= 6  # max_new_tokens
 
 
 def test_an_unusable_answer_is_rejected_not_passed_on(vlm):

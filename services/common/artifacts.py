@@ -19,7 +19,7 @@ import numpy as np
 
 from services.common.errors import InvalidInputError
 
-_ID = re.compile(r"^[0-9a-f]{64}$")
+_ID = re.compile(r"[0-9a-f]{64}")
 NPZ = "application/x-npz"
 
 
@@ -35,7 +35,7 @@ class ArtifactStore:
         self.root.mkdir(parents=True, exist_ok=True)
 
     def _path(self, artifact_id: str) -> Path:
-        if not isinstance(artifact_id, str) or not _ID.match(artifact_id):
+        if not isinstance(artifact_id, str) or not _ID.fullmatch(artifact_id):
             raise InvalidInputError("artifact_id", "must be 64 lowercase hex digits (a sha256)")
         return self.root / artifact_id[:2] / artifact_id
 

@@ -18,7 +18,7 @@ from services.common.vocab import JobStatus, TaskType
 class SceneRef(BaseModel):
     """A scene-kit scene, sampled deterministically on the server (the embedded default's input)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     task: str = Field(..., min_length=1, max_length=32, description="pound, cut, lift, sweep, pour, scoop, …")
     seed: int = Field(0, ge=0, le=2**31 - 1)
@@ -50,7 +50,7 @@ class ObservationIn(BaseModel):
 
 
 class GroundOptions(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     reconstructor: Literal["classical", "oracle", "sam3d"] | None = Field(
         None, description="default: the server's RECONSTRUCTOR_BACKEND; oracle needs a scene-kit scene"

@@ -46,6 +46,7 @@ def decode_rgb(data: bytes, max_pixels: int) -> np.ndarray:
 def decode_depth(data: bytes, max_pixels: int) -> np.ndarray:
     """16-bit PNG (mm) or ``.npy`` (m) → (H, W) float32 metres, 0 where missing."""
     if data[:6] == b"\x93NUMPY":
+        _check_npy_header(data, max_pixels)
         try:
             d = np.load(io.BytesIO(data), allow_pickle=False)
         except (ValueError, OSError, EOFError):
@@ -73,6 +74,28 @@ def decode_depth(data: bytes, max_pixels: int) -> np.ndarray:
     if not (m > 0).any():
         raise InvalidInputError("depth", "has no valid pixel (all 0 or NaN)")
     return m.astype(np.float32)
+
+
+def _check_npy_header(data: bytes, max_pixels: int) -> None:
+    """Shape and dtype from the ``.npy`` header, checked before any array is allocated."""
+    f = io.BytesIO(data)
+    try:
+        version = np.lib.format.read_magic(f)
+        read = (
+            np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        )
+        shape, _, dtype = read(f)
+    except (ValueError, OSError, EOFError, SyntaxError):
+        raise InvalidInputError("depth", "is not a readable .npy array") from None
+    if len(shape) != 2:
+        raise InvalidInputError("depth", f"must be a 2-D array, got shape {shape}")
+    if int(np.prod(shape, dtype=np.float64)) > max_pixels:
+        raise InvalidInputError("depth", f"{shape[0]}×{shape[1]} exceeds the limit of {max_pixels} pixels")
+    if dtype.hasobject:
+        raise InvalidInputError("depth", ".npy depth must be float metres or uint16 mm, got objects")
+    need = int(np.prod(shape)) * dtype.itemsize
+    if len(data) - f.tell() < need:
+        raise InvalidInputError("depth", f".npy data is truncated ({len(data) - f.tell()} of {need} bytes)")
 
 
 def check_observation(

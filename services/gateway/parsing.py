@@ -5,6 +5,7 @@ the field (``inputs.py`` decodes the images)."""
 from __future__ import annotations
 
 import json
+import re
 from typing import Any
 
 from fastapi import HTTPException, Request
@@ -19,6 +20,8 @@ from services.common.vocab import SCENE_TASKS
 from services.gateway import inputs
 from services.gateway.runtime import Gateway
 
+MAX_JSON_DEPTH = 64
+
 
 def errors(exc: ValidationError) -> str:
     """A pydantic error as one line: ``field.path: message; …``."""
@@ -30,10 +33,7 @@ async def parse_ground(request: Request, gw: Gateway) -> dict:
     ctype = request.headers.get("content-type", "")
     if ctype.startswith("multipart/form-data"):
         return await run_in_threadpool(multipart, await request.form(), gw)
-    try:
-        body = await request.json()
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise HTTPException(422, "body: not valid JSON (or send multipart/form-data)") from None
+    body = loads(await request.body(), "body")
     try:
         req = GroundRequest.model_validate(body)
     except ValidationError as exc:
@@ -53,8 +53,8 @@ def normalise(req: GroundRequest, gw: Gateway) -> dict:
     obs = req.observation
     max_px = gw.settings.max_pixels
     try:
-        rgb = inputs.decode_rgb(inputs.b64("observation.rgb", obs.rgb), max_px)
-        depth = inputs.decode_depth(inputs.b64("observation.depth", obs.depth), max_px)
+        rgb = inputs.decode_rgb(inputs.b64("rgb", obs.rgb), max_px)
+        depth = inputs.decode_depth(inputs.b64("depth", obs.depth), max_px)
         pose = inputs.check_observation(rgb, depth, obs.intrinsics, obs.T_world_camera)
     except InvalidInputError as exc:
         raise HTTPException(422, f"observation.{exc}") from None
@@ -107,14 +107,39 @@ def form_text(form: Any, name: str, required: bool = False) -> str | None:
     return v
 
 
+def loads(data: bytes | str, field: str) -> Any:
+    """JSON with bounded nesting and number size: 422 naming ``field`` for anything else (Python's parser
+    refuses integers over 4300 digits with ValueError and recurses on nesting, so both are checked)."""
+    try:
+        text = data.decode("utf-8") if isinstance(data, bytes | bytearray) else data
+        depth = _max_depth(text)
+        if depth > MAX_JSON_DEPTH:
+            raise HTTPException(422, f"{field}: JSON nested {depth} deep, at most {MAX_JSON_DEPTH}")
+        return json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise HTTPException(422, f"{field}: not valid JSON (or send multipart/form-data)") from None
+    except (ValueError, RecursionError) as exc:  # an integer of more than 4300 digits, and the like
+        raise HTTPException(422, f"{field}: {exc}") from None
+
+
+_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"')
+
+
+def _max_depth(text: str) -> int:
+    """Bracket nesting depth outside strings, in C speed (strings removed by a regex, then a cumulative sum
+    of openers minus closers)."""
+    import numpy as np
+
+    b = np.frombuffer(_STRING.sub("", text).encode("utf-8", "replace"), dtype=np.uint8)
+    step = np.isin(b, (91, 123)).astype(np.int64) - np.isin(b, (93, 125)).astype(np.int64)
+    return int(np.cumsum(step).max(initial=0))
+
+
 def form_json(form: Any, name: str, required: bool = False) -> Any:
     v = form_text(form, name, required)
     if v is None:
         return None
-    try:
-        return json.loads(v)
-    except json.JSONDecodeError:
-        raise HTTPException(422, f"{name}: not valid JSON") from None
+    return loads(v, name)
 
 
 def form_file(form: Any, name: str) -> bytes:

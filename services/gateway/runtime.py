@@ -18,6 +18,7 @@ from fastapi import HTTPException
 
 from services.common.artifacts import ArtifactStore
 from services.common.jobs import MemoryJobStore, RedisJobStore
+from services.common.jobs.base import artifact_ids
 from services.common.settings import Settings
 from services.common.vocab import FINAL, QUEUES
 from services.gateway.middleware import RequestCounters
@@ -58,9 +59,7 @@ class Gateway:
         """Rate limit (429) and the bounded number of active jobs (503) for ``n`` new jobs of ``key``."""
         s = self.settings
         try:
-            wait = None
-            for _ in range(n):
-                wait = self.store.hit_rate_limit(key, s.rate_limit_per_minute) or wait
+            wait = self.store.hit_rate_limit(key, s.rate_limit_per_minute, n)  # spends nothing when refused
             if wait is not None:
                 raise HTTPException(
                     429,
@@ -110,6 +109,7 @@ class Gateway:
         meta = {"key": key} if batch is None else {"key": key, "batch": batch}
         try:
             self.store.create(job_id, record, meta)
+            self.store.own_artifacts(key, artifact_ids(record))  # the uploaded inputs
             if self.celery is not None:
                 from services.pipeline.celery_exec import submit
 
@@ -124,22 +124,32 @@ class Gateway:
             raise unavailable("broker", exc) from None
         return job_id
 
-    def get_job(self, job_id: str) -> dict:
-        """The job (the store applies the stall rule); 404 when there is none."""
+    def get_job(self, job_id: str, key: str | None = None) -> dict:
+        """The job (the store applies the stall rule); 404 when there is none or ``key`` does not own it
+        (another key's job is indistinguishable from a missing one)."""
         try:
             job = self.store.get(job_id) if len(job_id) <= 64 else None
         except Exception as exc:
             raise unavailable("job store", exc) from None
-        if job is None:
+        if job is None or (key is not None and job.get("key", key) != key):
             raise HTTPException(404, f"no job {job_id!r}")
         return job
 
-    async def wait_final(self, job_id: str, wait: float) -> dict:
+    def owns_artifact(self, key: str, artifact_id: str) -> bool:
+        """Without API keys every artifact is everyone's; with them, only those of the key's jobs."""
+        if not self.settings.keys:
+            return True
+        try:
+            return self.store.owns_artifact(key, artifact_id)
+        except Exception as exc:
+            raise unavailable("job store", exc) from None
+
+    async def wait_final(self, job_id: str, wait: float, key: str | None = None) -> dict:
         """The job once it has ended, or as it is after ``wait`` s. Woken by the job's final write (no
         polling); re-read at least every 2 s so a stalled job is failed rather than waited on."""
         deadline = time.monotonic() + wait
         while True:
-            job = self.get_job(job_id)
+            job = self.get_job(job_id, key)
             left = deadline - time.monotonic()
             if job["status"] in FINAL or left <= 0:
                 return job

@@ -254,3 +254,74 @@ def test_archive_batch_of_scene_folders(client, scene_dir, tmp_path):
     assert r.status_code == 422 and "unsafe" in r.text
     r = client.post("/v1/batches/archive", files={"archive": ("x.tar", b"garbage")})
     assert r.status_code == 422 and "not a readable" in r.text
+
+
+def _npy_header_only(shape) -> str:
+    """A .npy whose header declares ``shape`` float32 but carries almost no data."""
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f4", "fortran_order": False, "shape": shape})
+    return base64.b64encode(buf.getvalue() + b"\0" * 16).decode()
+
+
+BAD_PARSE = [
+    ('{"scene": {"task": "pound", "seed": ' + "9" * 5000 + "}}", "4300 digits"),
+    ("[" * 100_000, "nested 100000 deep"),
+    ('{"scene": {"task": "pound", "occlusion": NaN}}', "finite number"),
+    (b'{"scene": "\xb2\xff"}', "not valid JSON"),
+]
+
+
+@pytest.mark.parametrize(("body", "needle"), BAD_PARSE)
+def test_hostile_json_gets_422_not_500(client, body, needle):
+    r = client.post("/v1/jobs", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422 and needle in r.text, r.text
+
+
+def test_hostile_uploads_and_headers_get_4xx_not_500(client):
+    r = client.post("/v1/jobs", json=_obs(depth=_npy_header_only((100_000, 100_000))))
+    assert r.status_code == 422 and "exceeds the limit" in r.text
+    r = client.post("/v1/jobs", json=_obs(depth=_npy_header_only((48, 64))))
+    assert r.status_code == 422 and "truncated" in r.text
+    files = {"rgb": ("r.png", b"x"), "depth": ("d.png", b"x")}
+    form = {"intrinsics": json.dumps(K), "instruction": "cut", "options": "[" * 100_000}
+    r = client.post("/v1/jobs", files=files, data=form)
+    assert r.status_code == 422 and "options: JSON nested" in r.text
+    r = client.post("/v1/jobs", json=_obs(rgb="not base64!"))
+    assert "observation.rgb: is not valid base64" in r.text and "observation.observation" not in r.text
+    jid = client.post("/v1/jobs", json=SCENE | {"options": {"plan": False, "n_views": 1}}).json()["id"]
+    for last in ("\xb2", "9" * 5000):
+        r = client.get(f"/v1/jobs/{jid}/events", headers={"Last-Event-ID": last.encode("latin-1")})
+        assert r.status_code == 200 and "event: job" in r.text
+    assert client.get("/v1/artifacts/" + "a" * 64 + "%0A").status_code == 404
+
+
+def test_a_refused_batch_spends_no_quota(tmp_path):
+    c = _client(tmp_path, rate_limit_per_minute=2)
+    one = {"scene": {"task": "pound", "seed": 2}, "options": {"plan": False, "n_views": 1}}
+    assert c.post("/v1/batches", json={"requests": [one] * 3}).status_code == 429  # 3 > 2: refused whole
+    assert [c.post("/v1/jobs", json=one).status_code for _ in range(3)] == [202, 202, 429]
+
+
+@pytest.mark.slow
+def test_a_job_its_events_artifacts_and_batches_belong_to_its_key(tmp_path):
+    c = _client(tmp_path, api_keys="k1,k2")
+    k1, k2 = {"Authorization": "Bearer k1"}, {"Authorization": "Bearer k2"}
+    fast = {
+        "scene": {"task": "lift", "seed": 1},
+        "options": {"reconstructor": "oracle", "plan": False, "n_views": 2},
+    }
+    r = c.post("/v1/ground?wait=120", json=fast, headers=k1)
+    assert r.status_code == 200 and r.json()["status"] == "succeeded", r.text
+    job = r.json()
+    glb = job["result"]["meshes"]["tool"]["glb"]
+    assert c.get(f"/v1/artifacts/{glb}", headers=k1).status_code == 200
+    for method, url in [
+        ("get", f"/v1/jobs/{job['id']}"),
+        ("get", f"/v1/jobs/{job['id']}/events"),
+        ("delete", f"/v1/jobs/{job['id']}"),
+        ("get", f"/v1/artifacts/{glb}"),
+    ]:
+        assert getattr(c, method)(url, headers=k2).status_code == 404, url
+    b = c.post("/v1/batches", json={"requests": [fast]}, headers=k1).json()
+    assert c.get(f"/v1/batches/{b['id']}", headers=k2).status_code == 404
+    assert c.get(f"/v1/batches/{b['id']}", headers=k1).status_code == 200

@@ -8,7 +8,7 @@ import threading
 from collections import defaultdict
 from typing import Any
 
-from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule
+from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule, artifact_ids
 
 
 class MemoryJobStore(_StallRule):
@@ -26,6 +26,7 @@ class MemoryJobStore(_StallRule):
         self._stage_sum: dict[str, float] = defaultdict(float)
         self._stage_count: dict[str, int] = defaultdict(int)
         self._outcomes: dict[str, int] = defaultdict(int)
+        self._owned: dict[str, set[str]] = defaultdict(set)
         self._waiters: dict[str, list[tuple[asyncio.AbstractEventLoop, asyncio.Future]]] = defaultdict(list)
 
     def ping(self) -> bool:
@@ -99,6 +100,8 @@ class MemoryJobStore(_StallRule):
             self._events[job_id].append(_event("job", status=status, error=error))
             self._outcomes[status] += 1
             waiters = self._waiters.pop(job_id, [])
+            if j.get("key") is not None:  # the result's artifacts belong to the job's key
+                self._owned[j["key"]] |= artifact_ids(result)
         for loop, fut in waiters:
             loop.call_soon_threadsafe(lambda f=fut: f.done() or f.set_result(None))
         return True
@@ -133,9 +136,25 @@ class MemoryJobStore(_StallRule):
                 n += 1
         return n
 
-    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
+    def create_batch(
+        self, batch_id: str, job_ids: list[str], errors: dict[int, str], key: str | None = None
+    ) -> None:
         with self._lock:
-            self._batches[batch_id] = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors}
+            self._batches[batch_id] = {
+                "id": batch_id,
+                "created": _now(),
+                "jobs": job_ids,
+                "errors": errors,
+                "key": key,
+            }
+
+    def own_artifacts(self, key: str, ids) -> None:
+        with self._lock:
+            self._owned[key] |= set(ids)
+
+    def owns_artifact(self, key: str, artifact_id: str) -> bool:
+        with self._lock:
+            return artifact_id in self._owned.get(key, set())
 
     def get_batch(self, batch_id: str) -> dict | None:
         with self._lock:
@@ -147,12 +166,12 @@ class MemoryJobStore(_StallRule):
     def workers(self) -> dict[str, list[dict]]:
         return {}
 
-    def hit_rate_limit(self, key: str, limit: int) -> float | None:
+    def hit_rate_limit(self, key: str, limit: int, n: int = 1) -> float | None:
         window = int(_now() // 60)
         with self._lock:
-            self._rate[(key, window)] += 1
-            if self._rate[(key, window)] > limit:
+            if self._rate[(key, window)] + n > limit:
                 return 60.0 - _now() % 60
+            self._rate[(key, window)] += n
             return None
 
     def metrics(self) -> dict:

@@ -9,7 +9,7 @@ import weakref
 from collections import defaultdict
 from typing import Any
 
-from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule
+from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule, artifact_ids
 
 _STAGE_END = """
 if redis.call('HSETNX', KEYS[2], ARGV[1], ARGV[2]) == 0 then return 0 end
@@ -166,7 +166,12 @@ class RedisJobStore(_StallRule):
             ev,
             self.ttl,
         ]
-        return bool(self._finish(keys=keys, args=args))
+        first = bool(self._finish(keys=keys, args=args))
+        if first and result is not None:  # the result's artifacts belong to the job's key
+            owner = self.r.hget(self._k(job_id), "key")
+            if owner is not None:
+                self.own_artifacts(json.loads(owner), artifact_ids(result))
+        return first
 
     async def await_final(self, job_id: str, timeout: float) -> None:
         """BLPOP on the job's ``:done`` list (pushed once by the final write), then push the token back for
@@ -206,9 +211,23 @@ class RedisJobStore(_StallRule):
                 n += 1
         return n
 
-    def create_batch(self, batch_id: str, job_ids: list[str], errors: dict[int, str]) -> None:
-        rec = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors}
+    def create_batch(
+        self, batch_id: str, job_ids: list[str], errors: dict[int, str], key: str | None = None
+    ) -> None:
+        rec = {"id": batch_id, "created": _now(), "jobs": job_ids, "errors": errors, "key": key}
         self.r.set(f"{self.P}batch:{batch_id}", json.dumps(rec), ex=self.ttl)
+
+    def own_artifacts(self, key: str, ids) -> None:
+        ids = list(ids)
+        if ids:
+            k = f"{self.P}owned:{key}"
+            p = self.r.pipeline()
+            p.sadd(k, *ids)
+            p.expire(k, self.ttl)
+            p.execute()
+
+    def owns_artifact(self, key: str, artifact_id: str) -> bool:
+        return bool(self.r.sismember(f"{self.P}owned:{key}", artifact_id))
 
     def get_batch(self, batch_id: str) -> dict | None:
         raw = self.r.get(f"{self.P}batch:{batch_id}")
@@ -229,14 +248,18 @@ class RedisJobStore(_StallRule):
                 out[k.decode().split(":")[2]].append(json.loads(v))
         return dict(out)
 
-    def hit_rate_limit(self, key: str, limit: int) -> float | None:
+    def hit_rate_limit(self, key: str, limit: int, n: int = 1) -> float | None:
+        """Count ``n`` submissions in this minute's window; when that would exceed ``limit``, count none
+        and return the seconds until the window ends."""
         window = int(_now() // 60)
         k = f"{self.P}rate:{key}:{window}"
+        if int(self.r.get(k) or 0) + n > limit:
+            return 60.0 - _now() % 60
         p = self.r.pipeline()
-        p.incr(k)
+        p.incrby(k, n)
         p.expire(k, 120)
-        n = p.execute()[0]
-        return 60.0 - _now() % 60 if n > limit else None
+        p.execute()
+        return None
 
     def metrics(self) -> dict:
         p = self.r.pipeline()

@@ -25,6 +25,8 @@ EXTENSIONS = {
 )
 def artifact(artifact_id: str, gw: GatewayDep, key: ApiKey):
     """An artifact by id: meshes (PLY, GLB), region point clouds (PLY) and arrays (.npz), images (PNG)."""
+    if not gw.owns_artifact(key, artifact_id):
+        raise HTTPException(404, f"no artifact {artifact_id!r}")
     try:
         path = gw.artifacts.path(artifact_id)
         kind = path.with_suffix(".type")

@@ -20,11 +20,12 @@ from services.gateway.runtime import Gateway, unavailable
 router = APIRouter(tags=["batches"])
 
 
-def batch_out(gw: Gateway, batch_id: str) -> BatchOut:
-    """Counts by status and every item; each job read through the store (so the stall rule applies)."""
+def batch_out(gw: Gateway, batch_id: str, key: str | None = None) -> BatchOut:
+    """Counts by status and every item; each job read through the store (so the stall rule applies); 404
+    for another key's batch."""
     try:
         rec = gw.store.get_batch(batch_id) if len(batch_id) <= 64 else None
-        if rec is None:
+        if rec is None or (key is not None and rec.get("key", key) != key):
             raise HTTPException(404, f"no batch {batch_id!r}")
         items, counts = [], defaultdict(int)
         jobs = iter(rec["jobs"])
@@ -54,10 +55,10 @@ def create_batch(gw: Gateway, records: list[dict | str], key: str) -> BatchOut:
         else:
             ids.append(gw.start(r, key, batch_id))
     try:
-        gw.store.create_batch(batch_id, ids, errors)
+        gw.store.create_batch(batch_id, ids, errors, key)
     except Exception as exc:
         raise unavailable("job store", exc) from None
-    return batch_out(gw, batch_id)
+    return batch_out(gw, batch_id, key)
 
 
 def accepted(batch: BatchOut) -> JSONResponse:
@@ -108,4 +109,4 @@ async def batch_archive(request: Request, gw: GatewayDep, key: ApiKey):
 @router.get("/v1/batches/{batch_id}", response_model=BatchOut, responses={404: {"model": ErrorOut}})
 def batch_status(batch_id: str, gw: GatewayDep, key: ApiKey) -> BatchOut:
     """Counts by status and each item's job id, status and error."""
-    return batch_out(gw, batch_id)
+    return batch_out(gw, batch_id, key)

@@ -31,6 +31,6 @@ async def ground(
     record = await parse_ground(request, gw)
     gw.admit(key)
     job_id = gw.start(record, key)
-    job = await gw.wait_final(job_id, gw.settings.default_wait if wait is None else wait)
+    job = await gw.wait_final(job_id, gw.settings.default_wait if wait is None else wait, key)
     out = job_out(job).model_dump(mode="json")
     return JSONResponse(out, status_code=200 if job["status"] in FINAL else 202, headers=location(job_id))

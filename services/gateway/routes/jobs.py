@@ -26,25 +26,25 @@ async def submit_job(request: Request, gw: GatewayDep, key: ApiKey):
     gw.admit(key)
     job_id = gw.start(record, key)
     return JSONResponse(
-        job_out(gw.get_job(job_id)).model_dump(mode="json"), status_code=202, headers=location(job_id)
+        job_out(gw.get_job(job_id, key)).model_dump(mode="json"), status_code=202, headers=location(job_id)
     )
 
 
 @router.get("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)
 def job_status(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
-    """Status, current stage, error or result."""
-    return job_out(gw.get_job(job_id))
+    """Status, current stage, error or result (404 for another key's job)."""
+    return job_out(gw.get_job(job_id, key))
 
 
 @router.delete("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)
 def cancel(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
     """Cancel a job (no effect on one that has ended); a running stage finishes, nothing after it runs."""
-    gw.get_job(job_id)
+    gw.get_job(job_id, key)
     try:
         gw.store.finish(job_id, "cancelled", error="cancelled by the client")
     except Exception as exc:
         raise unavailable("job store", exc) from None
-    return job_out(gw.get_job(job_id))
+    return job_out(gw.get_job(job_id, key))
 
 
 @router.get(
@@ -63,7 +63,7 @@ async def events(
 ):
     """Server-sent events: one per stage start/end (with seconds) and the job's status changes; the stream
     ends after the final status."""
-    gw.get_job(job_id)
+    gw.get_job(job_id, key)
     last = request.headers.get("last-event-id")
     start_at = int(last) if last and last.isascii() and last.isdigit() and len(last) <= 7 else after
     return StreamingResponse(

@@ -27,6 +27,10 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 2**20, ge=1024)
     max_pixels: int = Field(4096 * 4096, ge=64)
     max_batch: int = Field(200, ge=1)
+    max_archive_bytes: int = Field(
+        512 * 2**20, ge=1024, description="archive batches: total uncompressed size"
+    )
+    max_archive_members: int = Field(4000, ge=1, description="archive batches: files in one archive")
     default_wait: float = Field(60.0, ge=0, le=600)
     soft_time_limit: float = Field(600.0, gt=0, description="per stage task")
     hard_time_limit: float = Field(660.0, gt=0)

@@ -18,7 +18,7 @@ from services.common.images import png_bytes
 from services.common.schemas import GroundFields, GroundRequest
 from services.common.vocab import SCENE_TASKS
 from services.gateway import inputs
-from services.gateway.runtime import Gateway
+from services.gateway.runtime import Gateway, unavailable
 
 MAX_JSON_DEPTH = 64
 
@@ -87,9 +87,13 @@ def store_observation(gw: Gateway, rec: dict, rgb, depth, intrinsics: dict, pose
     if rec["options"].get("reconstructor") == "oracle":
         raise HTTPException(422, "options.reconstructor: oracle needs a scene-kit scene")
     gw.check_images()
+    try:
+        arrays = gw.artifacts.put_arrays(rgb=rgb, depth=depth)
+    except OSError as exc:
+        raise unavailable("artifact store", exc) from None
     rec["observation"] = {
-        "arrays": gw.artifacts.put_arrays(rgb=rgb, depth=depth),
-        "rgb_png": gw.artifacts.put(png_bytes(rgb), "image/png"),
+        "arrays": arrays,
+        "rgb_png": gw.put_artifact(png_bytes(rgb), "image/png"),
         "intrinsics": intrinsics,
         "T_world_camera": None if pose is None else pose.tolist(),
     }

@@ -158,5 +158,24 @@ class Gateway:
             except Exception:  # the store is down or restarting: back off, and let get_job report it
                 await asyncio.sleep(min(left, 0.1))
 
+    def put_artifact(self, data: bytes, media_type: str) -> str:
+        """Store an upload; 503 when the artifact store cannot be written (full or read-only disk)."""
+        try:
+            return self.artifacts.put(data, media_type)
+        except OSError as exc:
+            raise unavailable("artifact store", exc) from None
+
+    def artifacts_writable(self) -> str | None:
+        """None when a file can be written in the artifact folder, else why not."""
+        import tempfile
+
+        try:
+            self.artifacts.root.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=self.artifacts.root, prefix=".probe-"):
+                pass
+        except OSError as exc:
+            return f"artifact store not writable: {exc}"
+        return None
+
     def queue_depths(self) -> dict[str, int]:
         return self.store.queue_depths(list(QUEUES)) if self.celery_mode else {}

@@ -325,3 +325,53 @@ def test_a_job_its_events_artifacts_and_batches_belong_to_its_key(tmp_path):
     b = c.post("/v1/batches", json={"requests": [fast]}, headers=k1).json()
     assert c.get(f"/v1/batches/{b['id']}", headers=k2).status_code == 404
     assert c.get(f"/v1/batches/{b['id']}", headers=k1).status_code == 200
+
+
+def _zip(files: dict[str, bytes], links: tuple[str, ...] = ()) -> bytes:
+    import stat
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in files.items():
+            info = zipfile.ZipInfo(name)
+            if name in links:
+                info.external_attr = (stat.S_IFLNK | 0o777) << 16
+            z.writestr(info, data, zipfile.ZIP_DEFLATED)
+    return buf.getvalue()
+
+
+def test_hostile_archives_are_refused_before_they_cost_anything(tmp_path, scene_dir):
+    c = _client(tmp_path, max_archive_bytes=50 * 2**20)
+    post = lambda data: c.post("/v1/batches/archive", files={"archive": ("a.zip", data)})  # noqa: E731
+    bomb = _zip({"s/scene.json": b"{}", "s/rgb.png": b"\0" * (100 * 2**20)})  # ~100 KB holding 100 MiB
+    assert len(bomb) < 2**20
+    r = post(bomb)
+    assert r.status_code == 422 and "uncompressed" in r.text
+    r = post(_zip({"s/scene.json": b"{}", "s/rgb.png": b"/etc/passwd"}, links=("s/rgb.png",)))
+    assert r.status_code == 422 and "is a link" in r.text
+    good = {f"s/{p.name}": p.read_bytes() for p in scene_dir.iterdir() if p.is_file()}
+    good |= {f"s/meshes/{p.name}": p.read_bytes() for p in (scene_dir / "meshes").iterdir()}
+    r = post(_zip({**good, "s/scene.json": b"{}"}))
+    assert (
+        r.status_code == 422 and "s/scene.json: not a scene record" in r.text and str(tmp_path) not in r.text
+    )
+    big = io.BytesIO()
+    Image.fromarray(np.zeros((1000, 1200, 3), np.uint8)).save(big, format="PNG")
+    r = post(_zip({**good, "s/rgb.png": big.getvalue()}))
+    assert r.status_code == 422 and "s/rgb.png: 1200×1000, the scene says" in r.text
+    assert post(_zip(good)).status_code == 202
+
+
+def test_an_unwritable_artifact_store_makes_the_gateway_unready_not_broken(tmp_path):
+    import shutil
+
+    c = _client(tmp_path)
+    assert c.get("/readyz").status_code == 200
+    art = tmp_path / "art"
+    shutil.rmtree(art)
+    art.write_text("a file where the artifact folder was")  # as a full or read-only disk would refuse
+    r = c.get("/readyz")
+    assert r.status_code == 503 and "artifact store not writable" in r.json()["detail"]
+    r = c.post("/v1/batches/archive", files={"archive": ("a.tar", b"garbage")})
+    assert r.status_code == 422  # checked before anything is stored

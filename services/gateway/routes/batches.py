@@ -93,17 +93,24 @@ async def batch(req: BatchRequest, gw: GatewayDep, key: ApiKey):
 async def batch_archive(request: Request, gw: GatewayDep, key: ApiKey):
     """An archive of scene-kit scene folders (each with scene.json); one job per folder."""
     form = await request.form()
-    data = form_file(form, "archive")
     try:
         base = GroundFields(options=form_json(form, "options") or {}).record()
     except (ValidationError, TypeError) as exc:
         raise HTTPException(422, f"options: {exc}") from None
-    folders = await run_in_threadpool(scene_folders, data, gw.settings.max_batch)
-    records: list[dict | str] = [
-        {**base, "scene": {"archive": gw.artifacts.put(tar_bytes, "application/x-tar"), "folder": name}}
-        for name, tar_bytes in folders
-    ]
+    # Reading, checking, re-packing and hashing run on a worker thread: the event loop stays free.
+    records = await run_in_threadpool(_archive_records, gw, form, base)
     return accepted(await run_in_threadpool(create_batch, gw, records, key))
+
+
+def _archive_records(gw: Gateway, form, base: dict) -> list[dict | str]:
+    s = gw.settings
+    folders = scene_folders(
+        form_file(form, "archive"), s.max_batch, s.max_archive_bytes, s.max_archive_members, s.max_pixels
+    )
+    return [
+        {**base, "scene": {"archive": gw.put_artifact(tar, "application/x-tar"), "folder": name}}
+        for name, tar in folders
+    ]
 
 
 @router.get("/v1/batches/{batch_id}", response_model=BatchOut, responses={404: {"model": ErrorOut}})

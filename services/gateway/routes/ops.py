@@ -21,8 +21,10 @@ def healthz() -> Health:
 @router.get("/readyz", response_model=Readiness, responses={503: {"model": Readiness}})
 def readyz(gw: GatewayDep):
     """Readiness: the broker answers and every queue has a live worker (Celery mode)."""
+    disk = gw.artifacts_writable()
     if not gw.celery_mode:
-        return Readiness(ready=True, mode="embedded", detail="stages run in-process")
+        body = Readiness(ready=disk is None, mode="embedded", detail=disk or "stages run in-process")
+        return body if disk is None else JSONResponse(body.model_dump(), status_code=503)
     ok = gw.store.ping()
     workers = gw.store.workers() if ok else {}
     counts = {q: len(workers.get(q, [])) for q in QUEUES}
@@ -32,8 +34,10 @@ def readyz(gw: GatewayDep):
         if w and w[0].get("models", {}).get(q)
     }
     missing = [q for q, n in counts.items() if n == 0]
-    ready = ok and not missing
-    detail = "" if ready else ("broker unreachable" if not ok else f"no worker on {', '.join(missing)}")
+    ready = ok and not missing and disk is None
+    detail = (
+        "" if ready else ("broker unreachable" if not ok else disk or f"no worker on {', '.join(missing)}")
+    )
     body = Readiness(ready=ready, mode="celery", broker=ok, workers=counts, models=models, detail=detail)
     return body if ready else JSONResponse(body.model_dump(), status_code=503)
 

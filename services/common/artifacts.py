@@ -44,6 +44,7 @@ class ArtifactStore:
         aid = hashlib.sha256(data).hexdigest()
         path = self._path(aid)
         if path.exists() and path.with_suffix(".type").exists():
+            os.utime(path)  # reused: young again for the retention sweeper
             return aid
         path.parent.mkdir(parents=True, exist_ok=True)
         for target, payload in ((path, data), (path.with_suffix(".type"), media_type.encode())):
@@ -77,6 +78,33 @@ class ArtifactStore:
         if not path.exists():
             raise ArtifactNotFoundError(artifact_id)
         return path
+
+    def sweep(self, max_age: float, max_bytes: int, now: float | None = None) -> dict[str, int]:
+        """Retention: remove artifacts not written (or reused) for ``max_age`` seconds, then the oldest
+        until the store holds at most ``max_bytes``. Returns the counts removed and kept and bytes left."""
+        import time
+
+        now = time.time() if now is None else now
+        files = []
+        for p in self.root.glob("??/*"):
+            if p.suffix == ".type" or p.name.startswith(".tmp-") or not _ID.fullmatch(p.name):
+                continue
+            try:
+                st = p.stat()
+            except FileNotFoundError:
+                continue
+            files.append((st.st_mtime, st.st_size, p))
+        files.sort()
+        removed = 0
+        total = sum(f[1] for f in files)
+        for mtime, size, p in files:
+            if now - mtime <= max_age and total <= max_bytes:
+                break
+            p.unlink(missing_ok=True)
+            p.with_suffix(".type").unlink(missing_ok=True)
+            removed += 1
+            total -= size
+        return {"removed": removed, "kept": len(files) - removed, "bytes": total}
 
     def put_arrays(self, **arrays: np.ndarray) -> str:
         """Store named arrays as one uncompressed ``.npz`` (no object arrays)."""

@@ -36,6 +36,9 @@ class Settings(BaseSettings):
     hard_time_limit: float = Field(660.0, gt=0)
     visibility_timeout: float = Field(3600.0, gt=0, description="Redis broker redelivery of unacked tasks")
     job_ttl: float = Field(7 * 86400.0, gt=0, description="how long job records and events are kept")
+    artifact_max_age: float = Field(7 * 86400.0, gt=0, description="retention: artifacts unused this long go")
+    artifact_max_bytes: int = Field(50 * 2**30, ge=2**20, description="retention: the store's size limit")
+    artifact_sweep_interval: float = Field(600.0, gt=0, description="how often the gateway sweeps")
     embedded_workers: int = Field(2, ge=1, le=64, description="concurrent jobs in embedded mode")
 
     @field_validator("broker_url")

@@ -28,6 +28,7 @@ DESCRIPTION = (
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The gateway for ``settings`` (default: the environment's)."""
     gw = Gateway(settings or get_settings())
+    gw.start_sweeper()
     app = FastAPI(title="GROW² affordance grounding", version=__version__, description=DESCRIPTION)
     app.state.gateway = gw
     app.state.settings, app.state.store, app.state.artifacts = gw.settings, gw.store, gw.artifacts

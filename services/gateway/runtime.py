@@ -158,6 +158,26 @@ class Gateway:
             except Exception:  # the store is down or restarting: back off, and let get_job report it
                 await asyncio.sleep(min(left, 0.1))
 
+    def start_sweeper(self) -> None:
+        """A daemon thread applying artifact retention now and every ``artifact_sweep_interval`` s."""
+        import logging
+        import threading
+
+        s, log = self.settings, logging.getLogger(__name__)
+        stop = self._sweeper_stop = threading.Event()
+
+        def loop() -> None:
+            while not stop.is_set():
+                try:
+                    st = self.artifacts.sweep(s.artifact_max_age, s.artifact_max_bytes)
+                    if st["removed"]:
+                        log.info("artifact retention: removed %s, kept %s (%s bytes)", *st.values())
+                except OSError:
+                    log.warning("artifact retention sweep failed", exc_info=True)
+                stop.wait(s.artifact_sweep_interval)
+
+        threading.Thread(target=loop, daemon=True, name="grow2-artifact-sweeper").start()
+
     def put_artifact(self, data: bytes, media_type: str) -> str:
         """Store an upload; 503 when the artifact store cannot be written (full or read-only disk)."""
         try:

@@ -32,6 +32,8 @@ def artifact(artifact_id: str, gw: GatewayDep, key: ApiKey):
         kind = path.with_suffix(".type")
         media = kind.read_text() if kind.exists() else None
     except (ArtifactNotFoundError, InvalidInputError):
-        raise HTTPException(404, f"no artifact {artifact_id!r}") from None
+        raise HTTPException(
+            404, f"no artifact {artifact_id!r} (never stored, or removed by retention)"
+        ) from None
     name = f"{artifact_id[:16]}.{EXTENSIONS.get(media or '', 'bin')}"
     return FileResponse(path, media_type=media or "application/octet-stream", filename=name)

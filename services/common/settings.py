@@ -35,6 +35,15 @@ class Settings(BaseSettings):
     soft_time_limit: float = Field(600.0, gt=0, description="per stage task")
     hard_time_limit: float = Field(660.0, gt=0)
     visibility_timeout: float = Field(3600.0, gt=0, description="Redis broker redelivery of unacked tasks")
+    lease: float = Field(
+        120.0,
+        gt=0,
+        description="a job without progress this long has its pending stage re-sent (Celery mode)",
+    )
+    max_resends: int = Field(
+        2, ge=0, le=20, description="re-sends of a job's pending stage before it is failed"
+    )
+    reaper_interval: float = Field(15.0, gt=0, description="how often the gateway looks for expired leases")
     job_ttl: float = Field(7 * 86400.0, gt=0, description="how long job records and events are kept")
     artifact_max_age: float = Field(7 * 86400.0, gt=0, description="retention: artifacts unused this long go")
     artifact_max_bytes: int = Field(50 * 2**30, ge=2**20, description="retention: the store's size limit")

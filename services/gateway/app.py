@@ -9,6 +9,8 @@ Layout: ``runtime.py`` (store, artifacts, executor; admission, start, wait), ``d
 
 from __future__ import annotations
 
+import contextlib
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -29,7 +31,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The gateway for ``settings`` (default: the environment's)."""
     gw = Gateway(settings or get_settings())
     gw.start_sweeper()
-    app = FastAPI(title="GROW² affordance grounding", version=__version__, description=DESCRIPTION)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_: FastAPI):
+        yield
+        gw.close()  # the reaper and the artifact sweeper stop with the app
+
+    app = FastAPI(
+        title="GROW² affordance grounding", version=__version__, description=DESCRIPTION, lifespan=lifespan
+    )
     app.state.gateway = gw
     app.state.settings, app.state.store, app.state.artifacts = gw.settings, gw.store, gw.artifacts
 

@@ -46,9 +46,22 @@ class Gateway:
                 settings.broker_url, settings.job_ttl, stall_after=settings.stall_after
             )
             self.celery = make_celery(settings)
+            from services.pipeline.reaper import Reaper
+
+            self.reaper = Reaper(
+                self.celery, self.store, settings.lease, settings.max_resends, settings.reaper_interval
+            )
+            self.reaper.start()
         else:
             self.store = MemoryJobStore(stall_after=settings.stall_after)
             self.pool = ThreadPoolExecutor(settings.embedded_workers, thread_name_prefix="grow2-job")
+
+    def close(self) -> None:
+        """Stop the background threads (the reaper, the artifact sweeper)."""
+        if getattr(self, "reaper", None) is not None:
+            self.reaper.stop()
+        if getattr(self, "_sweeper_stop", None) is not None:
+            self._sweeper_stop.set()
 
     @property
     def celery_mode(self) -> bool:

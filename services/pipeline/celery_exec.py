@@ -21,6 +21,7 @@ from celery import Celery, chord
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
 from services.pipeline.graph import BY_NAME, STAGES, State, next_stage
+from services.pipeline.reaper import LeaseRenewer
 from services.pipeline.runner import (
     StageContext,
     StageFailedError,
@@ -73,7 +74,7 @@ def dispatch(
 
 
 def register_tasks(
-    app: Celery, ctx: StageContext, store: JobStore, local_queues: tuple[str, ...] = ()
+    app: Celery, ctx: StageContext, store: JobStore, local_queues: tuple[str, ...] = (), lease: float = 120.0
 ) -> None:
     """Define ``grow2.stage.<name>`` for every stage and ``grow2.join`` on ``app`` (worker side).
 
@@ -84,6 +85,7 @@ def register_tasks(
     """
     transient = transient_errors()
     local = frozenset(local_queues)
+    lease_period = max(1.0, lease / 4)
 
     def advance(job_id: str, after: str, state: State | None = None, depth: int = 0) -> None:
         state = state or load_state(store, job_id)
@@ -105,7 +107,8 @@ def register_tasks(
     def make(stage_name: str):
         def run(self, job_id: str, item: str | None = None) -> None:
             try:
-                out = run_stage(ctx, store, job_id, stage_name, item, transient=transient)
+                with LeaseRenewer(store, job_id, lease_period):
+                    out = run_stage(ctx, store, job_id, stage_name, item, transient=transient)
                 if out is not None and item is None:
                     advance(job_id, stage_name)
             except StageFailedError:
@@ -181,6 +184,6 @@ def worker_app(settings: Settings, queues: list[str]) -> tuple[Celery, StageCont
     app = make_celery(settings)
     store = RedisJobStore(settings.broker_url, settings.job_ttl, stall_after=settings.stall_after)
     ctx = context_for(settings)
-    register_tasks(app, ctx, store, tuple(queues))
+    register_tasks(app, ctx, store, tuple(queues), settings.lease)
     info = {"models": capabilities.warm(ctx, queues), "capabilities": capabilities.capabilities(queues)}
     return app, ctx, store, info

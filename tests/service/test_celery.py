@@ -116,11 +116,14 @@ def test_worker_killed_mid_job_then_replaced(service_env, workers):
     client = gateway_for(service_env)
     body = {**BODY, "options": {**BODY["options"], "n_views": 8}}
     job_id = client.post("/v1/jobs", json=body).json()["id"]
+    from services.common.jobs import RedisJobStore
+
+    store = RedisJobStore(service_env["GROW2_BROKER_URL"])  # the SSE route would only return at the end
     deadline = time.time() + 180
     while time.time() < deadline:
-        if any(e["type"] == "stage_start" and e.get("stage") == "register" for e in _events(client, job_id)):
+        if any(e["type"] == "stage_start" and e.get("stage") == "register" for e in store.events(job_id)):
             break
-        time.sleep(0.05)
+        time.sleep(0.02)
     else:
         raise TimeoutError("register never started")
     workers.kill(victim)

@@ -68,6 +68,25 @@ class MemoryJobStore(_StallRule):
         with self._lock:
             return json.loads(json.dumps(self._out[job_id]))
 
+    def touch(self, job_id: str) -> None:
+        with self._lock:
+            j = self._jobs.get(job_id)
+            if j is not None and j["status"] not in FINAL:
+                j["updated"] = _now()
+
+    def add_resend(self, job_id: str) -> int:
+        with self._lock:
+            j = self._jobs[job_id]
+            j["resends"] = j.get("resends", 0) + 1
+            return j["resends"]
+
+    def active_ids(self) -> list[str]:
+        with self._lock:
+            return [i for i, j in self._jobs.items() if j["status"] not in FINAL]
+
+    def try_lock(self, name: str, ttl: float) -> bool:
+        return True
+
     def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
         with self._lock:
             j = self._jobs.get(job_id)

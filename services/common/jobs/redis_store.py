@@ -127,6 +127,22 @@ class RedisJobStore(_StallRule):
     def outputs(self, job_id: str) -> dict[str, Any]:
         return {k.decode(): json.loads(v) for k, v in self.r.hgetall(self._k(job_id, ":out")).items()}
 
+    def touch(self, job_id: str) -> None:
+        """Renew the job's progress lease (``updated``) while a stage runs."""
+        if self.r.hget(self._k(job_id), "status") in (b"queued", b"running"):
+            self.r.hset(self._k(job_id), "updated", _now())
+
+    def add_resend(self, job_id: str) -> int:
+        """Count one re-send of a job's pending stage by the reaper; returns the count so far."""
+        return int(self.r.hincrby(self._k(job_id), "resends", 1))
+
+    def active_ids(self) -> list[str]:
+        return [i.decode() for i in self.r.smembers(f"{self.P}active")]
+
+    def try_lock(self, name: str, ttl: float) -> bool:
+        """A short lock shared by every process (one reaper round at a time across gateways)."""
+        return bool(self.r.set(f"{self.P}lock:{name}", "1", nx=True, ex=max(1, int(ttl))))
+
     def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
         ev = json.dumps(_event("stage_start", stage=stage, item=item))
         return bool(self._start(keys=[self._k(job_id), self._k(job_id, ":ev")], args=[stage, _now(), ev]))

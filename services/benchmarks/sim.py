@@ -12,9 +12,15 @@ one of its acceptable tools when the set is built; the tools that did are record
   task-table parts when it is acceptable, else its ``handle`` (or first) part as the grasp and its largest
   other part as the function part (lower bound);
 - ``pipeline``: the whole stage graph on the embedded default (or whatever backends this process is
-  configured for), its plan executed.
+  configured for), its plan executed;
+- ``single-view``: the same with ``options.grounding = "single-view"`` (the paper's "w/o multi-view"
+  ablation: parts segmented in the observed image only, back-projected through its depth);
+- ``icp-oneshot``: the appendix's one-shot 3D matching baseline (``icp_oneshot``): the candidate whose
+  complete cloud best fits the task's demonstration tool (FPFH + RANSAC + ICP), the demonstration's grasp
+  and function regions carried over by the transform.
 
-``single-view`` and ``icp-oneshot`` are named by the issue but not built yet: asking for them is an error.
+Every method plans on the true meshes of the objects for collisions except ``pipeline`` and
+``single-view``, which use the reconstructed ones, as a job does.
 Each episode (method × scene × trial) is one record in ``DIR/episodes.jsonl``, appended when it ends (a
 rerun skips the ones there); ``DIR/results.json`` holds ``{"methods": {METHOD: {TASK: {"success", "std",
 "n"}, "average"}}, "mode", "thresholds", "failures"}`` beside ``table.md`` and ``chart.png``.
@@ -41,8 +47,7 @@ from services.simulator.scene import Scene, SceneError
 from services.simulator.stages import cached_scene
 from services.simulator.task_table import get_task
 
-METHODS = ("oracle", "random-tool", "pipeline")
-PLANNED_METHODS = ("single-view", "icp-oneshot")  # named by the issue, not built yet
+METHODS = ("oracle", "random-tool", "pipeline", "single-view", "icp-oneshot")
 SCENE_SET = Path(__file__).resolve().parents[2] / "bench" / "sim" / "scenes-v1.json"
 
 
@@ -77,6 +82,13 @@ def plan_with_truth(
     scene: Scene, tool_cat: str, grasp: str, function: str, seed: int, timeout: float
 ) -> dict:
     """The planner on ground-truth regions (world frame) of ``tool_cat`` and the target's task part."""
+    tool = next(o for o in scene.objects if o.category == tool_cat)
+    return plan_with_regions(scene, tool_cat, _region(tool, grasp), _region(tool, function), seed, timeout)
+
+
+def plan_with_regions(scene: Scene, tool_cat: str, grasp, function, seed: int, timeout: float) -> dict:
+    """The planner on the given grasp and function regions (``RegionGeometry``, world frame) of
+    ``tool_cat``, the target's ground-truth task part, and the other objects as obstacles."""
     from services.planner.config import MotionSettings
     from services.planner.tool_use import plan_tool_use
 
@@ -91,8 +103,8 @@ def plan_with_truth(
             scene.task,
             _world_mesh(tool),
             _world_mesh(tgt),
-            _region(tool, grasp),
-            _region(tool, function),
+            grasp,
+            function,
             _region(tgt, tpart),
             others,
             motion=MotionSettings(timeout=timeout, seed=seed),
@@ -124,29 +136,94 @@ def truth_episode(
         grasp, function = spec.tools[tool_cat].grasp_part, spec.tools[tool_cat].function_part
     else:
         grasp, function = guess_parts(tool)
-    tpart = spec.targets[scene.target.category]
     t = time.perf_counter()
     plan = plan_with_truth(scene, tool_cat, grasp, function, seed, timeout)
     t_plan = time.perf_counter() - t
-    if not plan.get("success"):
-        rec = failed_episode(scene.task, mode, _failure_stage(plan), plan.get("failure") or "no plan")
-    else:
-        rec = run_episode(
-            scene,
-            plan,
-            tool_cat,
-            scene.target.category,
-            function,
-            grasp,
-            tpart,
-            mode,
-            thresholds=th,
-            frames=frames,
-        )
-        if not rec["success"]:
-            ex = rec.get("execution") or {}
-            rec["failure_stage"] = "grasp lost" if ex.get("failure") else "task criterion unmet"
+    rec = _execute(scene, plan, tool_cat, grasp, function, mode, th, frames)
     return rec | {"tool": tool_cat, "planning_s": round(t_plan, 3)}
+
+
+def _execute(scene, plan, tool_cat, grasp, function, mode, th, frames) -> dict:
+    """Run a found plan in physics (or record why there is none), with the failure stage named."""
+    if not plan.get("success"):
+        return failed_episode(scene.task, mode, _failure_stage(plan), plan.get("failure") or "no plan")
+    tpart = get_task(scene.task).targets[scene.target.category]
+    rec = run_episode(
+        scene,
+        plan,
+        tool_cat,
+        scene.target.category,
+        function,
+        grasp,
+        tpart,
+        mode,
+        thresholds=th,
+        frames=frames,
+    )
+    if not rec["success"]:
+        ex = rec.get("execution") or {}
+        rec["failure_stage"] = "grasp lost" if ex.get("failure") else "task criterion unmet"
+    return rec
+
+
+def icp_episode(
+    scene: Scene, mode: str, seed: int, timeout: float, th: TaskThresholds, frames: bool = False
+) -> dict:
+    """The one-shot ICP baseline (``services.benchmarks.icp_oneshot``): the candidate whose complete cloud
+    best fits the task's demonstration tool, with the demonstration's regions carried over; planned on those
+    regions and executed. The physics check scores the parts the carried regions mostly cover."""
+    from services.benchmarks import icp_oneshot as icp
+    from services.planner.skills import RegionGeometry
+
+    t = time.perf_counter()
+    demo, dgrasp, dfunc = icp.demonstration(scene.task)
+    clouds, matches = {}, []
+    for o in scene.objects:
+        if o.role != "candidate":
+            continue
+        clouds[o.category] = icp.Cloud.sample(
+            _world_mesh(o), o.mesh.part_names, o.mesh.face_part, 4000, seed + o.instance_id
+        )
+        matches.append(icp.match(demo, clouds[o.category], o.category, seed))
+    best = max(matches, key=lambda m: (m.score, -m.rmse))
+    cloud = clouds[best.category]
+    gi = icp.carry(demo, dgrasp, best.T, cloud, best.threshold)
+    fi = icp.carry(demo, dfunc, best.T, cloud, best.threshold)
+    grasp, function = icp.majority(cloud.part[gi]), icp.majority(cloud.part[fi])
+    t_match = time.perf_counter() - t
+    t = time.perf_counter()
+    plan = plan_with_regions(
+        scene,
+        best.category,
+        RegionGeometry.from_points(cloud.points[gi], cloud.normals[gi]),
+        RegionGeometry.from_points(cloud.points[fi], cloud.normals[fi]),
+        seed,
+        timeout,
+    )
+    t_plan = time.perf_counter() - t
+    rec = _execute(scene, plan, best.category, grasp, function, mode, th, frames)
+    acceptable = {a["category"] for a in scene.acceptable_tools()}
+    spec = get_task(scene.task).tools.get(best.category)
+    if not rec["success"]:
+        if best.category not in acceptable:
+            rec["failure_stage"] = "wrong tool"
+        elif (
+            spec is not None
+            and spec.function_part != function
+            and rec["failure_stage"]
+            not in (
+                "no grasp",
+                "no motion plan",
+            )
+        ):
+            rec["failure_stage"] = "region off"
+    return rec | {
+        "tool": best.category,
+        "parts": {"grasp": grasp, "function": function},
+        "matches": {m.category: round(m.score, 3) for m in matches},
+        "planning_s": round(t_plan, 3),
+        "timings": {"matching": round(t_match, 3)},
+    }
 
 
 @dataclass
@@ -163,11 +240,7 @@ class SimBenchSettings:
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
         if bad:
-            later = [m for m in bad if m in PLANNED_METHODS]
-            raise ValueError(
-                f"unknown method(s) {bad}; available: {', '.join(METHODS)}"
-                + (f" ({', '.join(later)} not built yet)" if later else "")
-            )
+            raise ValueError(f"unknown method(s) {bad}; available: {', '.join(METHODS)}")
         bad = [t for t in self.tasks if t not in PLANNED_TASKS]
         if bad:
             raise ValueError(f"unknown task(s) {bad}; one of {', '.join(PLANNED_TASKS)}")
@@ -239,13 +312,22 @@ def build_scene_set(
     return doc
 
 
-def _pipeline_episode(ctx, scene: Scene, entry: dict, cfg: SimBenchSettings, trial: int) -> dict:
+def _pipeline_episode(
+    ctx, scene: Scene, entry: dict, cfg: SimBenchSettings, trial: int, extra: dict | None = None
+) -> dict:
     from services.common.schemas import GroundRequest
     from services.pipeline.runner import run_embedded
 
     body = {
         "scene": {"task": entry["task"], "seed": entry["seed"]},
-        "options": {"plan": True, "simulate": True, "simulate_mode": cfg.mode, "seed": trial, **cfg.options},
+        "options": {
+            "plan": True,
+            "simulate": True,
+            "simulate_mode": cfg.mode,
+            "seed": trial,
+            **cfg.options,
+            **(extra or {}),
+        },
     }
     job = run_embedded(
         ctx, GroundRequest.model_validate(body).record(), f"sim-{entry['task']}-{entry['seed']}-{trial}"
@@ -312,11 +394,15 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                         rec = truth_episode(
                             scene, entry["tools_ok"][0], cfg.mode, trial, cfg.plan_timeout, th, picture
                         )
+                    elif method == "icp-oneshot":
+                        rec = icp_episode(scene, cfg.mode, trial, cfg.plan_timeout, th, picture)
                     elif method == "random-tool":
                         rng = np.random.default_rng([entry["seed"], trial, 7])
                         cands = sorted(o.category for o in scene.objects if o.role == "candidate")
                         tool = cands[int(rng.integers(len(cands)))]
                         rec = truth_episode(scene, tool, cfg.mode, trial, cfg.plan_timeout, th, picture)
+                    elif method == "single-view":
+                        rec = _pipeline_episode(ctx, scene, entry, cfg, trial, {"grounding": "single-view"})
                     else:
                         rec = _pipeline_episode(ctx, scene, entry, cfg, trial)
                     if rec.get("key_frames"):

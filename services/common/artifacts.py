@@ -79,6 +79,19 @@ class ArtifactStore:
             raise ArtifactNotFoundError(artifact_id)
         return path
 
+    def remove(self, artifact_id: str, unless_newer_than: float | None = None) -> bool:
+        """Delete an artifact; keep it (False) when it was written or reused after ``unless_newer_than``
+        (Unix s), which is how a job that is using it right now protects it."""
+        path = self._path(artifact_id)
+        try:
+            if unless_newer_than is not None and path.stat().st_mtime > unless_newer_than:
+                return False
+        except FileNotFoundError:
+            return False
+        path.unlink(missing_ok=True)
+        path.with_suffix(".type").unlink(missing_ok=True)
+        return True
+
     def sweep(self, max_age: float, max_bytes: int, now: float | None = None) -> dict[str, int]:
         """Retention: remove artifacts not written (or reused) for ``max_age`` seconds, then the oldest
         until the store holds at most ``max_bytes``. Returns the counts removed and kept and bytes left."""
@@ -116,3 +129,21 @@ class ArtifactStore:
         data, _ = self.get(artifact_id)
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
+
+
+def remove_expired_job_artifacts(
+    store, artifacts: ArtifactStore, now: float | None = None, grace: float = 3600.0
+) -> int:
+    """Remove the artifacts whose every job record has expired in ``store`` (a job's inputs, stage outputs
+    and result go with its record), except those written or reused within ``grace`` s, which a running job
+    may be using. Artifacts no job referenced are left to the age and size rules. Returns how many."""
+    import time
+
+    now = time.time() if now is None else now
+    removed = 0
+    while True:
+        ids = store.expired_artifacts(now)
+        if not ids:
+            return removed
+        removed += sum(artifacts.remove(i, unless_newer_than=now - grace) for i in ids)
+        store.forget_artifacts(ids)

@@ -60,6 +60,12 @@ class GroundOptions(BaseModel):
         "robust",
         description="robust: local multi-start + two re-rendered rounds; fast: one start, one re-render (~40 ms less per object)",
     )
+    grounding: Literal["multi-view", "single-view"] = Field(
+        "multi-view",
+        description="multi-view: parts segmented in views of the registered mesh, back-projected, unioned "
+        "and cleaned (the paper); single-view: the paper's 'w/o multi-view' ablation, parts segmented in the "
+        "observed image only and back-projected through its depth (the mesh is still built, for planning)",
+    )
     plan: bool = Field(True, description="key poses, grasps and a Panda trajectory (five task types)")
     plan_timeout: float = Field(20.0, ge=1.0, le=120.0, description="planner resampling budget, s")
     seed: int = Field(0, ge=0, le=2**31 - 1)

@@ -16,7 +16,7 @@ from typing import Any
 
 from fastapi import HTTPException
 
-from services.common.artifacts import ArtifactStore
+from services.common.artifacts import ArtifactStore, remove_expired_job_artifacts
 from services.common.jobs import MemoryJobStore, RedisJobStore
 from services.common.jobs.base import artifact_ids
 from services.common.settings import Settings
@@ -182,14 +182,23 @@ class Gateway:
         def loop() -> None:
             while not stop.is_set():
                 try:
+                    n = self.sweep_expired_jobs_artifacts()
                     st = self.artifacts.sweep(s.artifact_max_age, s.artifact_max_bytes)
                     if st["removed"]:
                         log.info("artifact retention: removed %s, kept %s (%s bytes)", *st.values())
+                    if n:
+                        log.info("artifacts of expired jobs removed: %s", n)
                 except OSError:
                     log.warning("artifact retention sweep failed", exc_info=True)
+                except Exception:  # the job store is down: try again next round
+                    log.warning("artifact retention could not read the job store", exc_info=True)
                 stop.wait(s.artifact_sweep_interval)
 
         threading.Thread(target=loop, daemon=True, name="grow2-artifact-sweeper").start()
+
+    def sweep_expired_jobs_artifacts(self, now: float | None = None, grace: float = 3600.0) -> int:
+        """Remove the artifacts of expired job records; see ``remove_expired_job_artifacts``."""
+        return remove_expired_job_artifacts(self.store, self.artifacts, now, grace)
 
     def put_artifact(self, data: bytes, media_type: str) -> str:
         """Store an upload; 503 when the artifact store cannot be written (full or read-only disk)."""

@@ -54,21 +54,32 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
 
 
 def fuse(ctx, state: State, item: str | None) -> dict:
-    """``item`` = region key → region summary + artifacts (``.npz`` and PLY, camera and world frame)."""
+    """``item`` = region key → region summary + artifacts (``.npz`` and PLY, camera and world frame). With
+    ``options.grounding = "single-view"`` the region is the observed part mask back-projected through the
+    observed depth and cleaned by the same DBSCAN (no triangle ids: it is not on the mesh)."""
     from services.common.render import RaycastRenderer, RenderMesh, RenderResult
     from services.grounder.fusion import fuse as fuse_masks
 
     spec = SegmentPartsOut.of(state).regions[item]
-    reg = RegisterOut.items(state)[spec.role]
-    mesh = ctx.artifacts.get_arrays(reg.mesh)
-    views = ctx.artifacts.get_arrays(reg.views)
     masks = ctx.artifacts.get_arrays(spec.masks)["masks"]
-    renderer = RaycastRenderer([RenderMesh(mesh["vertices"], mesh["faces"], 1)])
-    poses = list(views["poses"])
-    result = RenderResult(
-        renderer, Intrinsics(**reg.intrinsics), poses, views["depth"], views["triangle"], views["bary"]
-    )
-    region = fuse_masks(renderer, result, masks)
+    if state.options.get("grounding", "multi-view") == "single-view":
+        from services.grounder.single_view import single_view_region
+
+        obs = load_observation(ctx.artifacts, state)
+        pts = obs.points[obs.mask(spec.object)]
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.1
+        region = single_view_region(obs.points, masks[0], obs.intrinsics, max(diag, 1e-3))
+    else:
+        reg = RegisterOut.items(state)[spec.role]
+        mesh = ctx.artifacts.get_arrays(reg.mesh)
+        views = ctx.artifacts.get_arrays(reg.views)
+        renderer = RaycastRenderer([RenderMesh(mesh["vertices"], mesh["faces"], 1)])
+        poses = list(views["poses"])
+        result = RenderResult(
+            renderer, Intrinsics(**reg.intrinsics), poses, views["depth"], views["triangle"], views["bary"]
+        )
+        region = fuse_masks(renderer, result, masks)
     T = observation_record(state).T_world_camera
     if T is not None:
         region.with_world(np.asarray(T, dtype=np.float64))

@@ -106,19 +106,29 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
     """The three selected parts in every view of their object: (K, H, W) masks per region."""
     cfg, backend = _backend(ctx)
     specs = region_specs(SelectOut.of(state).selection)
-    reg = RegisterOut.items(state)
-    views = {role: ctx.artifacts.get_arrays(r.views) for role, r in reg.items()}
+    obs = load_observation(ctx.artifacts, state)
+    single = state.options.get("grounding", "multi-view") == "single-view"
+    if single:  # the ablation: the observed image is the only view (identity pose), seen where the object is
+        eye = np.eye(4)[None]
+        seen = {r: obs.mask(specs[k][1])[None] for k, (r, *_) in specs.items()}
+        views = {r: {"poses": eye, "rgb": obs.rgb[None]} for r in seen}
+        intr = {r: obs.record.intrinsics for r in seen}
+    else:
+        reg = RegisterOut.items(state)
+        views = {role: ctx.artifacts.get_arrays(r.views) for role, r in reg.items()}
+        seen = {role: v["triangle"] >= 0 for role, v in views.items()}  # where the grounded mesh is seen
+        intr = {role: r.intrinsics for role, r in reg.items()}
     images, prompts, owner, groups = [], [], [], []
     masks: dict[str, np.ndarray] = {}
     for key, (role, name, part) in specs.items():
-        groups.append(ViewGroup(name, views[role]["poses"], reg[role].intrinsics))
+        groups.append(ViewGroup(name, views[role]["poses"], intr[role]))
         prompt = name if part == name else f"{name} {part}"
         for k, img in enumerate(views[role]["rgb"]):
             images.append(img)
             prompts.append(prompt)
             owner.append((key, k))
-        masks[key] = np.zeros(views[role]["triangle"].shape, bool)
-    seg = backend.for_views(load_observation(ctx.artifacts, state), groups)
+        masks[key] = np.zeros(seen[role].shape, bool)
+    seg = backend.for_views(obs, groups)
     # All views × parts in one batched call; VLM boxes for the images where text finds nothing.
     st = FallbackStats()
     out = segment_with_fallback(seg, images, prompts, _ask_boxes(ctx, cfg), cfg.score_threshold, st)
@@ -127,7 +137,7 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
             masks[key][k] = np.logical_or.reduce([i.mask for i in good])
     warnings = []
     for key in list(masks):
-        masks[key] &= views[specs[key][0]]["triangle"] >= 0  # only where the grounded mesh is seen
+        masks[key] &= seen[specs[key][0]]
         if not masks[key].any():
             warnings.append(f"{key}: {specs[key][2]!r} found in no view")
             del masks[key]

@@ -57,3 +57,36 @@ def test_grow2_demo_writes_result_overlay_and_html(tmp_path):
     assert "<canvas" in html and "http" not in html.split("<script>")[1]  # self-contained
     bad = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--reconstructor", "nerf"])
     assert bad.exit_code != 0 and "unknown reconstructor" in bad.output
+
+
+def test_single_view_grounding_keeps_to_the_observed_surface(tmp_path):
+    """options.grounding = single-view (the paper's ablation): every region point is an observed depth
+    point of its object (nothing from the hidden side), and the multi-view region of the same part covers
+    more of the true part's area."""
+    from scipy.spatial import cKDTree
+
+    from services.common.artifacts import ArtifactStore
+    from services.common.geometry import point_map
+
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp_path / "a"))
+    body = {"scene": {"task": "pound", "seed": 2}, "options": {"reconstructor": "oracle", "plan": False}}
+    single = run_embedded(
+        ctx,
+        GroundRequest.model_validate(
+            body | {"options": body["options"] | {"grounding": "single-view"}}
+        ).record(),
+    )
+    multi = run_embedded(ctx, GroundRequest.model_validate(body).record())
+    assert single["status"] == multi["status"] == "succeeded", single["error"] or multi["error"]
+    store = ArtifactStore(tmp_path / "a")
+    obs = single["result"]["observation"]
+    arr = store.get_arrays(obs["arrays"])
+    from services.common.camera import Intrinsics
+
+    pm = point_map(arr["depth"], Intrinsics(**obs["intrinsics"]))
+    observed = pm[np.isfinite(pm).all(axis=-1)]
+    tree = cKDTree(observed)
+    for key, reg in single["result"]["regions"].items():
+        pts = store.get_arrays(reg["artifacts"]["data"])["points"]
+        assert len(pts) and tree.query(pts)[0].max() < 1e-9, key
+        assert reg["area_m2"] < multi["result"]["regions"][key]["area_m2"], key

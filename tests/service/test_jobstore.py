@@ -73,3 +73,31 @@ def test_an_expired_job_record_frees_its_active_slot(service_env):
     redis.Redis.from_url(url).delete(store._k("gone"))  # what the TTL does to a job that never ended
     assert store.active_count() == 1
     assert not redis.Redis.from_url(url).sismember(f"{store.P}active", "gone")
+
+
+@pytest.mark.integration
+def test_a_jobs_artifacts_go_with_its_record_unless_a_live_job_uses_them(service_env, tmp_path):
+    """Job A (record TTL 1 s) read upload U and wrote R; job B (TTL 100 s) reads R; X belongs to no job.
+    Once A's record expires the sweep removes U only: R is held by B, X is left to the age rule, and a
+    fresh artifact of an expired job survives within the grace period."""
+    from services.common.artifacts import ArtifactStore, remove_expired_job_artifacts
+
+    url = service_env["GROW2_BROKER_URL"]
+    art = ArtifactStore(tmp_path / "art")
+    u, r, x, fresh = (art.put(s.encode()) for s in ("upload", "result", "orphan", "fresh"))
+    short, long = RedisJobStore(url, ttl=1), RedisJobStore(url, ttl=100)
+    short.create("A", {"observation": {"rgb": u}})
+    short.stage_end("A", "segment_objects", None, {"masks": fresh}, 0.1)
+    short.finish("A", "succeeded", result={"mesh": r})
+    long.create("B", {"observation": {"mesh": r}})
+    assert remove_expired_job_artifacts(long, art, grace=0) == 0  # A's record still lives
+    time.sleep(1.2)
+    assert short.get("A") is None  # the record expired
+    now = time.time()
+    import os
+
+    os.utime(art.path(fresh), (now, now))  # written just now: a running job may be using it
+    assert remove_expired_job_artifacts(long, art, now=now, grace=0.5) == 1
+    assert not art.exists(u) and art.exists(r) and art.exists(x) and art.exists(fresh)
+    assert remove_expired_job_artifacts(long, art, now=now + 1, grace=0.5) == 0  # forgotten, not retried
+    assert art.exists(fresh)

@@ -171,6 +171,15 @@ class MemoryJobStore(_StallRule):
         with self._lock:
             self._owned[key] |= set(ids)
 
+    def reference_artifacts(self, ids, until: float) -> None:
+        """Embedded job records live as long as the process, so nothing they use expires."""
+
+    def expired_artifacts(self, now: float, limit: int = 1000) -> list[str]:
+        return []
+
+    def forget_artifacts(self, ids) -> None:
+        pass
+
     def owns_artifact(self, key: str, artifact_id: str) -> bool:
         with self._lock:
             return artifact_id in self._owned.get(key, set())

@@ -89,6 +89,7 @@ class RedisJobStore(_StallRule):
         for s in ("", ":ev"):
             p.expire(self._k(job_id, s), self.ttl)
         p.execute()
+        self.reference_artifacts(artifact_ids(request), t + self.ttl)  # the uploads it reads
 
     def get(self, job_id: str) -> dict | None:
         j = self._get(job_id)
@@ -183,11 +184,35 @@ class RedisJobStore(_StallRule):
             self.ttl,
         ]
         first = bool(self._finish(keys=keys, args=args))
-        if first and result is not None:  # the result's artifacts belong to the job's key
-            owner = self.r.hget(self._k(job_id), "key")
-            if owner is not None:
-                self.own_artifacts(json.loads(owner), artifact_ids(result))
+        if first:
+            if result is not None:  # the result's artifacts belong to the job's key
+                owner = self.r.hget(self._k(job_id), "key")
+                if owner is not None:
+                    self.own_artifacts(json.loads(owner), artifact_ids(result))
+            # every artifact the job read or wrote lives as long as its record (then the sweeper removes it,
+            # unless a later job referenced it too)
+            used = artifact_ids(result) | artifact_ids(self.outputs(job_id))
+            raw = self.r.hget(self._k(job_id), "request")
+            if raw is not None:
+                used |= artifact_ids(json.loads(raw))
+            self.reference_artifacts(used, _now() + self.ttl)
         return first
+
+    def reference_artifacts(self, ids, until: float) -> None:
+        """Keep artifacts at least until ``until`` (Unix s): the latest expiry of a job record using each."""
+        ids = list(ids)
+        if ids:
+            self.r.zadd(f"{self.P}artref", dict.fromkeys(ids, until), gt=True)
+
+    def expired_artifacts(self, now: float, limit: int = 1000) -> list[str]:
+        """Artifacts whose every referencing job record has expired by ``now``."""
+        raw = self.r.zrangebyscore(f"{self.P}artref", "-inf", now, start=0, num=limit)
+        return [i.decode() for i in raw]
+
+    def forget_artifacts(self, ids) -> None:
+        ids = list(ids)
+        if ids:
+            self.r.zrem(f"{self.P}artref", *ids)
 
     async def await_final(self, job_id: str, timeout: float) -> None:
         """BLPOP on the job's ``:done`` list (pushed once by the final write), then push the token back for

@@ -1,7 +1,7 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``bench/sim/scenes-v1.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
+**Scene set** (``services/common/assets/scenes-v1.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
 seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in physics with
 one of its acceptable tools when the set is built; the tools that did are recorded.
 
@@ -38,17 +38,25 @@ import numpy as np
 import trimesh
 
 from services.benchmarks.sim_report import rss_mb, summarise, table
+from services.common.episodes import (
+    DIRECT_METHODS,
+    METHODS,
+    PIPELINE_METHODS,
+    SCENE_SET,
+    failed_episode,
+    load_scene_set,
+    pipeline_body,
+    pipeline_record,
+)
+from services.common.episodes import plan_failure_stage as _failure_stage
 from services.common.errors import InvalidInputError
 from services.common.vocab import PLANNED_TASKS
 from services.evaluation.report import bar_chart, write_json, write_text
-from services.simulator.physics.episode import failed_episode, run_episode
+from services.simulator.physics.episode import run_episode
 from services.simulator.physics.tasks import TaskThresholds
 from services.simulator.scene import Scene, SceneError
 from services.simulator.stages import cached_scene
 from services.simulator.task_table import get_task
-
-METHODS = ("oracle", "random-tool", "pipeline", "single-view", "icp-oneshot")
-SCENE_SET = Path(__file__).resolve().parents[2] / "bench" / "sim" / "scenes-v1.json"
 
 
 def _world_mesh(o) -> trimesh.Trimesh:
@@ -112,11 +120,6 @@ def plan_with_regions(scene: Scene, tool_cat: str, grasp, function, seed: int, t
     except InvalidInputError as exc:
         return {"success": False, "failure": str(exc), "trajectory": None}
     return out.to_dict()
-
-
-def _failure_stage(plan: dict) -> str:
-    why = (plan or {}).get("failure") or ""
-    return "no grasp" if "no collision-free grasp" in why else "no motion plan"
 
 
 def truth_episode(
@@ -250,13 +253,6 @@ class SimBenchSettings:
             raise ValueError(f"mode must be attached or physical, got {self.mode!r}")
 
 
-def load_scene_set(path: Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InvalidInputError("scene_set", f"{path}: no such file (build it with `grow2 bench sim-scenes`)")
-    return json.loads(path.read_text())
-
-
 def build_scene_set(
     out: Path,
     tasks: tuple[str, ...] = PLANNED_TASKS,
@@ -312,45 +308,40 @@ def build_scene_set(
     return doc
 
 
+def direct_episode(
+    method: str,
+    scene: Scene,
+    oracle_tool: str,
+    mode: str,
+    trial: int,
+    timeout: float,
+    th: TaskThresholds,
+    frames: bool = False,
+) -> dict:
+    """One episode of a method in ``DIRECT_METHODS`` (``oracle_tool``: the scene set's first admitted
+    tool); the record as ``truth_episode`` returns it."""
+    if method == "oracle":
+        return truth_episode(scene, oracle_tool, mode, trial, timeout, th, frames)
+    if method == "icp-oneshot":
+        return icp_episode(scene, mode, trial, timeout, th, frames)
+    if method == "random-tool":
+        rng = np.random.default_rng([scene.seed, trial, 7])
+        cands = sorted(o.category for o in scene.objects if o.role == "candidate")
+        return truth_episode(scene, cands[int(rng.integers(len(cands)))], mode, trial, timeout, th, frames)
+    raise ValueError(f"{method!r} is not a direct method ({', '.join(DIRECT_METHODS)})")
+
+
 def _pipeline_episode(
     ctx, scene: Scene, entry: dict, cfg: SimBenchSettings, trial: int, extra: dict | None = None
 ) -> dict:
     from services.common.schemas import GroundRequest
     from services.pipeline.runner import run_embedded
 
-    body = {
-        "scene": {"task": entry["task"], "seed": entry["seed"]},
-        "options": {
-            "plan": True,
-            "simulate": True,
-            "simulate_mode": cfg.mode,
-            "seed": trial,
-            **cfg.options,
-            **(extra or {}),
-        },
-    }
+    body = pipeline_body(entry["task"], entry["seed"], trial, cfg.mode, {**cfg.options, **(extra or {})})
     job = run_embedded(
         ctx, GroundRequest.model_validate(body).record(), f"sim-{entry['task']}-{entry['seed']}-{trial}"
     )
-    if job["status"] != "succeeded":
-        return failed_episode(entry["task"], cfg.mode, "pipeline", job.get("error") or job["status"])
-    res = job["result"]
-    tool = res["selection"]["tool"]
-    acceptable = set(res.get("answer_key", {}).get("acceptable_tools", []))
-    sim = res.get("simulation") or failed_episode(entry["task"], cfg.mode, "plan", "no simulation")
-    rec = dict(sim) | {"tool": tool, "timings": res.get("timings", {})}
-    if not rec["success"]:
-        if tool not in acceptable:
-            rec["failure_stage"] = "wrong tool"
-        elif len(res["regions"]) < 3:
-            rec["failure_stage"] = "region off"
-        elif not (res.get("plan") or {}).get("success"):
-            rec["failure_stage"] = _failure_stage(res.get("plan"))
-        elif (sim.get("execution") or {}).get("failure"):
-            rec["failure_stage"] = "grasp lost"
-        else:
-            rec.setdefault("failure_stage", "task criterion unmet")
-    return rec
+    return pipeline_record(job, entry["task"], cfg.mode)
 
 
 def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None = None) -> dict:
@@ -390,21 +381,19 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                     scene = scene_of(task, entry["seed"])
                     t = time.perf_counter()
                     picture = trial == 0 and entry is entries[task][0]  # one picture per method and task
-                    if method == "oracle":
-                        rec = truth_episode(
-                            scene, entry["tools_ok"][0], cfg.mode, trial, cfg.plan_timeout, th, picture
+                    if method in DIRECT_METHODS:
+                        rec = direct_episode(
+                            method,
+                            scene,
+                            entry["tools_ok"][0],
+                            cfg.mode,
+                            trial,
+                            cfg.plan_timeout,
+                            th,
+                            picture,
                         )
-                    elif method == "icp-oneshot":
-                        rec = icp_episode(scene, cfg.mode, trial, cfg.plan_timeout, th, picture)
-                    elif method == "random-tool":
-                        rng = np.random.default_rng([entry["seed"], trial, 7])
-                        cands = sorted(o.category for o in scene.objects if o.role == "candidate")
-                        tool = cands[int(rng.integers(len(cands)))]
-                        rec = truth_episode(scene, tool, cfg.mode, trial, cfg.plan_timeout, th, picture)
-                    elif method == "single-view":
-                        rec = _pipeline_episode(ctx, scene, entry, cfg, trial, {"grounding": "single-view"})
                     else:
-                        rec = _pipeline_episode(ctx, scene, entry, cfg, trial)
+                        rec = _pipeline_episode(ctx, scene, entry, cfg, trial, PIPELINE_METHODS[method])
                     if rec.get("key_frames"):
                         from services.simulator.physics.pictures import episode_pictures
 

@@ -215,7 +215,11 @@ class JobOut(BaseModel):
     updated: float
     finished: float | None = None
     error: str | None = None
-    result: GroundResult | None = None
+    result: GroundResult | dict[str, Any] | None = Field(
+        None,
+        description="a ground job's result; for a benchmark episode job its episode record, for a benchmark "
+        "its summary (GET /v1/benchmarks/{id} has it typed)",
+    )
 
 
 class EventOut(BaseModel):
@@ -263,3 +267,81 @@ class Readiness(BaseModel):
 
 class ErrorOut(BaseModel):
     detail: Any
+
+
+BenchMethod = Literal["oracle", "random-tool", "pipeline", "single-view", "icp-oneshot"]
+BenchTask = Literal["pound", "cut", "lift", "sweep", "pour", "all"]
+
+
+class BenchmarkRequest(BaseModel):
+    """The physics benchmark as a job: every (method, task, scene, trial) episode of the versioned scene set
+    planned and executed in SAPIEN by this server's workers."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    methods: list[BenchMethod] = Field(
+        ...,
+        min_length=1,
+        max_length=5,
+        description="oracle (true parts of an admitted tool), random-tool, pipeline (the stage graph on this "
+        "server's backends), single-view (the paper's w/o multi-view ablation), icp-oneshot (the "
+        "appendix's one-shot 3D matching baseline)",
+    )
+    tasks: list[BenchTask] = Field(
+        ["all"], min_length=1, max_length=5, description="planned task types, or all"
+    )
+    scenes: int = Field(5, ge=1, le=20, description="scenes per task, the scene set's first ones")
+    trials: int = Field(1, ge=1, le=3, description="trials with different seeds")
+    mode: Literal["attached", "physical"] = Field(
+        "attached",
+        description="attached: the tool is fixed to the hand after a valid grasp; physical: friction only",
+    )
+    plan_timeout: float = Field(10.0, ge=1.0, le=60.0, description="planner budget per episode, s")
+    reconstructor: Literal["classical", "oracle", "sam3d"] | None = Field(
+        None, description="pipeline methods: the reconstructor backend (default: the server's)"
+    )
+
+    @field_validator("methods", "tasks")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("each entry at most once")
+        return v
+
+    def spec(self) -> dict:
+        """The normalised request the benchmark job stores (``tasks`` expanded, pipeline options)."""
+        from services.common.vocab import PLANNED_TASKS
+
+        tasks = list(PLANNED_TASKS) if "all" in self.tasks else [t for t in PLANNED_TASKS if t in self.tasks]
+        opts = {"reconstructor": self.reconstructor} if self.reconstructor else {}
+        return self.model_dump(exclude={"tasks", "reconstructor"}) | {"tasks": tasks, "options": opts}
+
+
+class EpisodeOut(BaseModel):
+    item: str = Field(..., description="method/task/seed/trial")
+    job_id: str | None = None
+    status: str = Field(..., description="queued, running or ended")
+    success: bool | None = None
+    failure_stage: str | None = None
+    failure: str | None = None
+    tool: str | None = None
+    pictures: dict[str, str] | None = Field(None, description="png, gif → artifact ids (key frames)")
+
+
+class BenchmarkOut(BaseModel):
+    id: str
+    status: JobStatus
+    created: float
+    updated: float
+    finished: float | None = None
+    error: str | None = None
+    request: dict[str, Any]
+    total: int = Field(..., description="episodes in the benchmark")
+    done: int
+    running: int
+    summary: dict[str, Any] = Field(
+        ...,
+        description="so far: methods → task → {success, std, n} and average (null until a task has ended "
+        "episodes), failures by stage, times, thresholds, mode, a markdown table",
+    )
+    episodes: list[EpisodeOut]

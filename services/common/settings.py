@@ -27,6 +27,7 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 2**20, ge=1024)
     max_pixels: int = Field(4096 * 4096, ge=64)
     max_batch: int = Field(200, ge=1)
+    max_benchmark_episodes: int = Field(1500, ge=1, description="episodes in one benchmark request, at most")
     max_archive_bytes: int = Field(
         512 * 2**20, ge=1024, description="archive batches: total uncompressed size"
     )
@@ -44,6 +45,12 @@ class Settings(BaseSettings):
         2, ge=0, le=20, description="re-sends of a job's pending stage before it is failed"
     )
     reaper_interval: float = Field(15.0, gt=0, description="how often the gateway looks for expired leases")
+    benchmark_interval: float = Field(
+        1.0, gt=0, le=60, description="how often the gateway collects and launches benchmark episodes"
+    )
+    benchmark_window: int = Field(
+        0, ge=0, le=256, description="episodes in flight per benchmark; 0: twice the live simulator workers"
+    )
     job_ttl: float = Field(7 * 86400.0, gt=0, description="how long job records and events are kept")
     artifact_max_age: float = Field(7 * 86400.0, gt=0, description="retention: artifacts unused this long go")
     artifact_max_bytes: int = Field(50 * 2**30, ge=2**20, description="retention: the store's size limit")

@@ -18,7 +18,7 @@ from fastapi.responses import JSONResponse
 from services import __version__
 from services.common.settings import Settings, get_settings
 from services.gateway.middleware import BodyLimit
-from services.gateway.routes import artifacts, batches, ground, jobs, ops
+from services.gateway.routes import artifacts, batches, benchmarks, ground, jobs, ops
 from services.gateway.runtime import Gateway
 
 DESCRIPTION = (
@@ -31,11 +31,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The gateway for ``settings`` (default: the environment's)."""
     gw = Gateway(settings or get_settings())
     gw.start_sweeper()
+    gw.start_feeder()
 
     @contextlib.asynccontextmanager
     async def lifespan(_: FastAPI):
         yield
-        gw.close()  # the reaper and the artifact sweeper stop with the app
+        gw.close()  # the reaper, the artifact sweeper and the benchmark feeder stop with the app
 
     app = FastAPI(
         title="GROW² affordance grounding", version=__version__, description=DESCRIPTION, lifespan=lifespan
@@ -52,7 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.add_middleware(BodyLimit, limit=gw.settings.max_body_bytes)
     app.add_exception_handler(RequestValidationError, _invalid)
-    for r in (ops, ground, jobs, artifacts, batches):
+    for r in (ops, ground, jobs, artifacts, batches, benchmarks):
         app.include_router(r.router)
     return app
 

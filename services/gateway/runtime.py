@@ -62,6 +62,8 @@ class Gateway:
             self.reaper.stop()
         if getattr(self, "_sweeper_stop", None) is not None:
             self._sweeper_stop.set()
+        if getattr(self, "_feeder_stop", None) is not None:
+            self._feeder_stop.set()
 
     @property
     def celery_mode(self) -> bool:
@@ -136,6 +138,73 @@ class Gateway:
                 self.store.finish(job_id, "failed", error=f"could not be queued: {exc}")
             raise unavailable("broker", exc) from None
         return job_id
+
+    def start_episode(self, record: dict, key: str, benchmark: str) -> str:
+        """A benchmark's episode as a job of the benchmark's key (no admission: the benchmark was admitted
+        and its feeder bounds how many run at once)."""
+        job_id = uuid.uuid4().hex
+        self.store.create(job_id, record, {"key": key, "benchmark": benchmark})
+        if self.celery is not None:
+            from services.pipeline.celery_exec import submit
+
+            submit(self.celery, self.store, job_id)
+        else:
+            from services.pipeline.runner import context_for, run_inline
+
+            self.pool.submit(run_inline, context_for(self.settings), self.store, job_id)
+        return job_id
+
+    def benchmark_window(self) -> int:
+        """Episodes in flight per benchmark: the setting, else twice the live simulator workers (embedded:
+        the job pool's size)."""
+        if self.settings.benchmark_window:
+            return self.settings.benchmark_window
+        if not self.celery_mode:
+            return self.settings.embedded_workers
+        return max(1, 2 * len(self.store.workers().get("simulator", [])))
+
+    def start_feeder(self) -> None:
+        """A daemon thread running ``services.pipeline.benchmark.feed_once`` for every active benchmark
+        every ``benchmark_interval`` s (one gateway at a time, by a store lock)."""
+        import logging
+        import threading
+
+        from services.pipeline.benchmark import feed_once
+
+        s, log = self.settings, logging.getLogger(__name__)
+        stop = self._feeder_stop = threading.Event()
+        kinds: dict[str, bool] = {}  # job id → is a benchmark
+        plans: dict = {}
+
+        def loop() -> None:
+            while not stop.wait(s.benchmark_interval):
+                try:
+                    if not self.store.try_lock("benchmarks", s.benchmark_interval * 0.9):
+                        continue
+                    ids = self.store.active_ids()
+                    for jid in list(kinds):
+                        if jid not in ids:
+                            del kinds[jid]
+                    window = None
+                    for jid in ids:
+                        if jid not in kinds:
+                            try:
+                                kinds[jid] = "benchmark" in self.store.request(jid)
+                            except KeyError:
+                                continue
+                        if kinds[jid]:
+                            window = self.benchmark_window() if window is None else window
+                            try:
+                                feed_once(self.store, jid, self.start_episode, window, plans)
+                            except (ValueError, KeyError, TypeError) as exc:  # its own fault: it ends
+                                log.warning("benchmark %s failed", jid, exc_info=True)
+                                self.store.finish(
+                                    jid, "failed", error=f"benchmark: {type(exc).__name__}: {exc}"
+                                )
+                except Exception:  # the store is down, or one benchmark's round failed: next round
+                    log.warning("benchmark feeder round failed", exc_info=True)
+
+        threading.Thread(target=loop, daemon=True, name="grow2-benchmark-feeder").start()
 
     def get_job(self, job_id: str, key: str | None = None) -> dict:
         """The job (the store applies the stall rule); 404 when there is none or ``key`` does not own it

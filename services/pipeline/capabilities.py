@@ -14,6 +14,7 @@ HOOKS: dict[str, str] = {
     "reasoner": "services.reasoner.stages",
     "segmenter": "services.segmenter.stages",
     "reconstructor": "services.reconstructor.stages",
+    "simulator": "services.simulator.stages",
 }
 
 # What an uploaded image needs (capability → what to configure), in pipeline order.
@@ -49,3 +50,17 @@ def merge(reports: list[dict[str, bool]]) -> dict[str, bool]:
 def missing_for_images(caps: dict[str, bool]) -> list[str]:
     """What is missing (in words) to ground an uploaded image with these capabilities."""
     return [need for cap, need in IMAGE_NEEDS.items() if not caps.get(cap)]
+
+
+def missing_for_benchmark(caps: dict[str, bool], spec: dict) -> tuple[str, str] | None:
+    """(field, why) when this fleet cannot run the benchmark ``spec``, else None."""
+    if not caps.get("physics"):
+        return "methods", "physics episodes need SAPIEN (pip install '.[simulator]') on a simulator worker"
+    rec = (spec.get("options") or {}).get("reconstructor")
+    pipeline = any(m in ("pipeline", "single-view") for m in spec["methods"])
+    if pipeline and rec and not caps.get(f"reconstructor_{rec}"):
+        return (
+            "reconstructor",
+            f"no live reconstructor worker serves {rec!r} (README, 'Real models on a GPU server')",
+        )
+    return None

@@ -20,7 +20,7 @@ from celery import Celery, chord
 
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, STAGES, State, next_stage
+from services.pipeline.graph import BY_NAME, State, next_stage
 from services.pipeline.reaper import LeaseRenewer
 from services.pipeline.runner import (
     StageContext,
@@ -120,8 +120,8 @@ def register_tasks(
         run.__name__ = f"stage_{stage_name}"
         return app.task(name=f"grow2.stage.{stage_name}", bind=True)(run)
 
-    for s in STAGES:
-        make(s.name)
+    for name in BY_NAME:
+        make(name)
 
     @app.task(name="grow2.join", bind=True)
     def join(self, job_id: str, stage_name: str) -> None:

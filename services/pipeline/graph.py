@@ -16,7 +16,18 @@ from typing import Any
 from services.common.stage_io import SegmentObjectsOut, SegmentPartsOut, State
 from services.common.vocab import QUEUES, REGIONS, ROLES
 
-__all__ = ["BY_NAME", "QUEUES", "STAGES", "Stage", "State", "next_stage", "resolve"]
+__all__ = [
+    "BY_NAME",
+    "EPISODE_STAGES",
+    "QUEUES",
+    "STAGES",
+    "Stage",
+    "State",
+    "finish_fn",
+    "next_stage",
+    "resolve",
+    "stages_for",
+]
 
 
 @dataclass(frozen=True)
@@ -65,15 +76,33 @@ STAGES: tuple[Stage, ...] = (
     Stage("plan", "planner", "services.planner.stages:plan", when=_wants_plan),
     Stage("simulate", "simulator", "services.simulator.stages:simulate", when=_wants_simulation),
 )
-BY_NAME = {s.name: s for s in STAGES}
+# A benchmark episode of a method that does not run the stage graph (oracle, random-tool, icp-oneshot):
+# one task on the simulator queue (``services.benchmarks.episodes``); its output is the job's result.
+EPISODE_STAGES: tuple[Stage, ...] = (Stage("episode", "simulator", "services.benchmarks.episodes:episode"),)
+BY_NAME = {s.name: s for s in STAGES + EPISODE_STAGES}
 FINISH_FN = "services.pipeline.result:assemble"
+EPISODE_FINISH_FN = "services.benchmarks.episodes:result"
+
+
+def stages_for(state: State) -> tuple[Stage, ...]:
+    """The stage graph a job's request runs: a benchmark episode's, the grounding pipeline, or none for a
+    benchmark (``services.pipeline.benchmark`` feeds its episodes as jobs of their own)."""
+    if "benchmark" in state.request:
+        return ()
+    return EPISODE_STAGES if "episode" in state.request else STAGES
+
+
+def finish_fn(state: State) -> str:
+    """Import path of the function that turns a job's stored outputs into its result."""
+    return EPISODE_FINISH_FN if "episode" in state.request else FINISH_FN
 
 
 def next_stage(after: str | None, state: State) -> Stage | None:
     """The first stage after ``after`` (None: the first) whose condition holds; None when done."""
-    names = [s.name for s in STAGES]
+    graph = stages_for(state)
+    names = [s.name for s in graph]
     start = 0 if after is None else names.index(after) + 1
-    for s in STAGES[start:]:
+    for s in graph[start:]:
         if s.applies(state):
             return s
     return None

@@ -21,14 +21,14 @@ import time
 
 from services.common.jobs import FINAL
 from services.common.stage_io import State
-from services.pipeline.graph import STAGES
+from services.pipeline.graph import BY_NAME, stages_for
 
 log = logging.getLogger(__name__)
 
 
 def pending(state: State) -> list[tuple[str, str, str | None]]:
     """(stage, queue, item) tasks a job is waiting for: the first applicable stage with a missing output."""
-    for st in STAGES:
+    for st in stages_for(state):
         if not st.applies(state):
             continue
         if st.fanout is None:
@@ -49,13 +49,15 @@ def reap_once(app, store, lease: float, max_resends: int, now: float | None = No
     now = time.time() if now is None else now
     stats = {"resent": 0, "failed": 0, "finished": 0, "waiting": 0}
     live = {q for q, ws in store.workers().items() if ws}
-    queues = sorted({st.queue for st in STAGES})
+    queues = sorted({st.queue for st in BY_NAME.values()})
     depth = store.queue_depths(queues) if hasattr(store, "queue_depths") else {}
     for job_id in store.active_ids():
         job = store.get(job_id)  # also applies the stall rule
         if job is None or job["status"] in FINAL or now - float(job["updated"]) <= lease:
             continue
         state = load_state(store, job_id)
+        if "benchmark" in state.request:  # no stage graph: the gateway's feeder owns it and renews it
+            continue
         todo = pending(state)
         if not todo:  # every output is there but the final write was lost
             from services.common.settings import get_settings

@@ -17,7 +17,7 @@ from typing import Any
 from services.common.artifacts import ArtifactStore
 from services.common.jobs import FINAL, JobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, FINISH_FN, State, next_stage, resolve
+from services.pipeline.graph import BY_NAME, State, finish_fn, next_stage, resolve
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +102,7 @@ def finish_job(ctx: StageContext, store: JobStore, job_id: str) -> None:
     """Assemble the result from the state and write the final status (once)."""
     state = load_state(store, job_id)
     try:
-        result = resolve(FINISH_FN)(ctx, state, store.events(job_id))
+        result = resolve(finish_fn(state))(ctx, state, store.events(job_id))
     except Exception as exc:
         store.finish(job_id, "failed", error=describe("finish", exc))
         return

@@ -23,9 +23,16 @@ def warm(ctx) -> str:
 
 
 def capabilities() -> dict[str, bool]:
-    """``reconstruct_images``: the default backend reconstructs uploaded images (the oracle cannot)."""
+    """``reconstruct_images``: the default backend reconstructs uploaded images (the oracle cannot);
+    ``reconstructor_<name>``: a request's ``options.reconstructor = name`` can be served."""
     cfg = ReconstructorSettings()
-    return {"reconstruct_images": bool(cfg.backend_class(cfg.backend).serves_images)}
+    return {
+        "reconstruct_images": bool(cfg.backend_class(cfg.backend).serves_images),
+        # which backends a request may name here (sam3d needs its local checkpoints configured)
+        "reconstructor_classical": True,
+        "reconstructor_oracle": True,
+        "reconstructor_sam3d": cfg.backend == "sam3d" or cfg.sam3d_config is not None,
+    }
 
 
 def reconstruct(ctx, state: State, item: str | None) -> dict:

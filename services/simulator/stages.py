@@ -31,6 +31,19 @@ from services.common.stage_io import (
 from services.simulator.scene import Scene, sample_scene
 
 
+def warm(ctx) -> str:
+    """Nothing to load (scenes are sampled per request); the label says whether physics is available."""
+    caps = capabilities()
+    return "scene kit + SAPIEN physics" if caps["physics"] else "scene kit (no physics: sapien not installed)"
+
+
+def capabilities() -> dict[str, bool]:
+    """``physics``: SAPIEN is installed, so the ``simulate`` and benchmark ``episode`` stages can run."""
+    import importlib.util
+
+    return {"physics": importlib.util.find_spec("sapien") is not None}
+
+
 @lru_cache(maxsize=16)
 def cached_scene(
     task: str,

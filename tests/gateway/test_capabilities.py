@@ -56,7 +56,13 @@ def test_a_worker_heartbeat_reports_its_capabilities(tmp_path, monkeypatch):
         "name_objects": False,
         "segment_images": False,
         "reconstruct_images": True,
+        "reconstructor_classical": True,
+        "reconstructor_oracle": True,
+        "reconstructor_sam3d": False,  # no checkpoints configured
     }
+    import importlib.util
+
+    assert capabilities(["simulator"]) == {"physics": importlib.util.find_spec("sapien") is not None}
     monkeypatch.setenv("REASONER_BACKEND", "openai")
     monkeypatch.setenv("SEGMENTER_BACKEND", "sam3")
     assert capabilities(["reasoner", "segmenter"]) == {"name_objects": True, "segment_images": True}

@@ -12,6 +12,7 @@ import gc
 import time
 from dataclasses import asdict
 
+from services.common.episodes import failed_episode
 from services.common.errors import InvalidInputError
 from services.simulator.config import PhysicsSettings
 from services.simulator.objects import get_category
@@ -81,20 +82,6 @@ def run_episode(
         world.bodies.clear()
         del world
         gc.collect()
-
-
-def failed_episode(task: str, mode: str, stage: str, reason: str) -> dict:
-    """The record of an episode that never reached physics (wrong tool, no region, no plan…)."""
-    return {
-        "task": task,
-        "mode": mode,
-        "success": False,
-        "flags": {},
-        "measures": {},
-        "failure_stage": stage,
-        "failure": reason,
-        "execution": None,
-    }
 
 
 __all__ = ["failed_episode", "run_episode"]

@@ -367,7 +367,7 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                 done[(r["method"], r["task"], r["seed"], r["trial"])] = r
     th = TaskThresholds()
     ctx = context_for(Settings(broker_url=None, artifacts_dir=out / "artifacts"))
-    rss0 = rss_mb()
+    rss0, rss10, ran = rss_mb(), None, 0  # memory: at the start, once models and caches are warm, at the end
     t0 = time.perf_counter()
     records = []
     for method in cfg.methods:
@@ -409,6 +409,9 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                     }
                     with episodes.open("a") as f:
                         f.write(json.dumps(rec) + "\n")
+                    ran += 1
+                    if ran == 10:
+                        rss10 = rss_mb()
                     records.append(rec)
                     if progress:
                         progress(
@@ -418,7 +421,7 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
     summary = summarise(records, cfg) | {
         "pictures": pictures,
         "seconds": round(time.perf_counter() - t0, 1),
-        "rss_mb": {"start": rss0, "end": rss_mb()},
+        "rss_mb": {"start": rss0, "after_10_episodes": rss10, "end": rss_mb(), "episodes_run": ran},
         "scene_set": str(cfg.scene_set.name),
     }
     write_json(out / "results.json", summary)

@@ -141,7 +141,9 @@ def bench_grounding_2d(
 
 @bench_app.command("sim-scenes")
 def bench_sim_scenes(
-    out: Annotated[Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v1.json).")],
+    out: Annotated[
+        Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v1.json).")
+    ],
     scenes: Annotated[int, typer.Option(help="Admitted scenes per task.")] = 20,
     tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
     first_seed: Annotated[int, typer.Option(help="First seed tried.")] = 0,

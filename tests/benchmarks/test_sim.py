@@ -36,7 +36,7 @@ def test_scene_set_admission_benchmark_run_and_resume(tmp_path):
 
 def test_bad_benchmark_requests_name_the_problem():
     with pytest.raises(
-        ValueError, match="unknown method.*available: oracle, random-tool, pipeline, single-view"
+        ValueError, match=r"unknown method.*available: oracle, random-tool, pipeline, single-view"
     ):
         SimBenchSettings(("dance",))
     with pytest.raises(ValueError, match="unknown task"):

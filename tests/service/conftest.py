@@ -40,14 +40,16 @@ def service_env_for(url: str, artifacts: Path) -> dict:
     }
 
 
-def gateway_for(env: dict):
+def gateway_for(env: dict, **settings):
     """An in-process gateway (FastAPI TestClient) in Celery mode with the workers' settings."""
     from fastapi.testclient import TestClient
 
     from services.common.settings import Settings
     from services.gateway.app import create_app
 
-    s = Settings(broker_url=env["GROW2_BROKER_URL"], artifacts_dir=env["GROW2_ARTIFACTS_DIR"], **LIMITS)
+    s = Settings(
+        broker_url=env["GROW2_BROKER_URL"], artifacts_dir=env["GROW2_ARTIFACTS_DIR"], **LIMITS, **settings
+    )
     return TestClient(create_app(s))
 
 

@@ -1,5 +1,6 @@
-"""Redis stopped and restarted (own server with AOF, free port) while jobs run: every job ends — succeeded
-or failed with a clear reason — and none hangs."""
+"""Redis stopped and restarted (own server with AOF, free port) while jobs run: every job ends, and ends
+well — the jobs and their queued tasks come back from the AOF and a task that could not publish its
+continuation is re-sent by the reaper — with exactly one final event each."""
 
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ def test_jobs_end_when_redis_restarts(tmp_path):
         w.start("reasoner,segmenter,simulator", "a")
         w.start("reconstructor,grounder,planner", "b")
         w.wait_ready(["reasoner", "grounder", "simulator"])
-        client = gateway_for(env)
+        client = gateway_for(env, lease=10.0, reaper_interval=1.0)
         ids = [client.post("/v1/jobs", json=BODY).json()["id"] for _ in range(2)]
         time.sleep(2.0)  # jobs are mid-pipeline
         server.terminate()
@@ -53,8 +54,13 @@ def test_jobs_end_when_redis_restarts(tmp_path):
                     done[i] = j
             time.sleep(0.5)
         assert len(done) == len(ids), "a job hung after the Redis restart"
-        for j in done.values():
-            assert j["status"] == "succeeded" or j["error"], j
+        assert all(j["status"] == "succeeded" for j in done.values()), [j["error"] for j in done.values()]
+        store = client.app.state.gateway.store
+        for i in ids:
+            finals = [
+                e for e in store.events(i) if e["type"] == "job" and e["status"] in ("succeeded", "failed")
+            ]
+            assert len(finals) == 1, finals
     finally:
         w.stop_all()
         server.terminate()

@@ -20,7 +20,7 @@ from celery import Celery, chord
 
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, State, next_stage
+from services.pipeline.graph import ALL_ITEMS, BY_NAME, State, next_stage
 from services.pipeline.reaper import LeaseRenewer
 from services.pipeline.runner import (
     StageContext,
@@ -33,7 +33,15 @@ from services.pipeline.runner import (
 
 log = logging.getLogger(__name__)
 MAX_RETRIES = 3
-MAX_INLINE = 2
+MAX_INLINE = 6
+
+
+def _one_worker(store: JobStore, queue: str) -> bool:
+    """At most one live worker serves ``queue`` (by heartbeats; False when they cannot be read)."""
+    try:
+        return len(store.workers().get(queue, [])) <= 1
+    except Exception:
+        return False
 
 
 def transient_errors() -> tuple[type[BaseException], ...]:
@@ -58,6 +66,11 @@ def dispatch(
     stage = next_stage(after, state)
     while stage is not None and stage.fanout is not None:
         items = stage.fanout(state)
+        if items and _one_worker(store, stage.queue):
+            # One worker serves the queue: the items would run one after the other anyway, so one task runs
+            # them all and continues (no chord, no join round trip, no result backend).
+            app.send_task(f"grow2.stage.{stage.name}", args=[job_id, ALL_ITEMS], queue=stage.queue)
+            return True
         if items:
             header = [
                 app.signature(f"grow2.stage.{stage.name}", args=[job_id, it], queue=stage.queue)
@@ -80,7 +93,8 @@ def register_tasks(
 
     ``local_queues``: the queues this worker consumes. When the next stage is a single task on one of them,
     it runs here at once instead of going through the broker (at most ``MAX_INLINE`` in a row, to stay far
-    inside the task's time limit). That is the same worker that would receive it, minus one round trip;
+    inside the task's time limit); so does a fan-out on one of them when no other live worker serves that
+    queue (its items run one after the other, as they would on this worker anyway). That is the same worker that would receive it, minus one round trip;
     a redelivered task re-runs nothing (outputs are stored) and continues the same way.
     """
     transient = transient_errors()
@@ -90,10 +104,17 @@ def register_tasks(
     def advance(job_id: str, after: str, state: State | None = None, depth: int = 0) -> None:
         state = state or load_state(store, job_id)
         nxt = next_stage(after, state)
-        if nxt is not None and nxt.fanout is None and nxt.queue in local and depth < MAX_INLINE:
-            if run_stage(ctx, store, job_id, nxt.name, None, transient=transient) is not None:
+        if nxt is not None and nxt.queue in local and depth < MAX_INLINE:
+            if nxt.fanout is None:
+                if run_stage(ctx, store, job_id, nxt.name, None, transient=transient) is not None:
+                    advance(job_id, nxt.name, None, depth + 1)
+                return
+            if _one_worker(store, nxt.queue):  # its items would queue up here anyway
+                for it in nxt.fanout(state):
+                    if run_stage(ctx, store, job_id, nxt.name, it, transient=transient) is None:
+                        return  # the job ended (cancelled or failed)
                 advance(job_id, nxt.name, None, depth + 1)
-            return
+                return
         if not dispatch(app, store, job_id, after, state):
             finish_job(ctx, store, job_id)
 
@@ -107,10 +128,17 @@ def register_tasks(
     def make(stage_name: str):
         def run(self, job_id: str, item: str | None = None) -> None:
             try:
-                with LeaseRenewer(store, job_id, lease_period):
+                with LeaseRenewer(store, job_id, lease_period):  # also over the stages run inline after it
+                    if item == ALL_ITEMS:
+                        state = load_state(store, job_id)
+                        for it in BY_NAME[stage_name].fanout(state):
+                            if run_stage(ctx, store, job_id, stage_name, it, transient=transient) is None:
+                                return None  # the job ended
+                        advance(job_id, stage_name)
+                        return None
                     out = run_stage(ctx, store, job_id, stage_name, item, transient=transient)
-                if out is not None and item is None:
-                    advance(job_id, stage_name)
+                    if out is not None and item is None:
+                        advance(job_id, stage_name)
             except StageFailedError:
                 return None
             except transient as exc:

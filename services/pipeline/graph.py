@@ -17,6 +17,7 @@ from services.common.stage_io import SegmentObjectsOut, SegmentPartsOut, State
 from services.common.vocab import QUEUES, REGIONS, ROLES
 
 __all__ = [
+    "ALL_ITEMS",
     "BY_NAME",
     "EPISODE_STAGES",
     "QUEUES",
@@ -81,6 +82,7 @@ STAGES: tuple[Stage, ...] = (
 EPISODE_STAGES: tuple[Stage, ...] = (Stage("episode", "simulator", "services.benchmarks.episodes:episode"),)
 BY_NAME = {s.name: s for s in STAGES + EPISODE_STAGES}
 FINISH_FN = "services.pipeline.result:assemble"
+ALL_ITEMS = "*"  # Celery: the item of a task that runs every (missing) item of a fan-out, then continues
 EPISODE_FINISH_FN = "services.benchmarks.episodes:result"
 
 

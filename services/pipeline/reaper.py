@@ -21,7 +21,7 @@ import time
 
 from services.common.jobs import FINAL
 from services.common.stage_io import State
-from services.pipeline.graph import BY_NAME, stages_for
+from services.pipeline.graph import ALL_ITEMS, BY_NAME, stages_for
 
 log = logging.getLogger(__name__)
 
@@ -91,8 +91,11 @@ def reap_once(app, store, lease: float, max_resends: int, now: float | None = No
             )
             stats["failed"] += 1
             continue
-        for name, q, item in todo:
-            app.send_task(f"grow2.stage.{name}", args=[job_id, item], queue=q)
+        # One task for the missing items of a fan-out: it runs them and continues (a lost chord's join
+        # is not needed); a single stage is re-sent as it was.
+        app.send_task(
+            f"grow2.stage.{stage}", args=[job_id, ALL_ITEMS if todo[0][2] is not None else None], queue=queue
+        )
         store.touch(job_id)
         log.warning("job %s: lease expired, re-sent %s (%d/%d)", job_id, [t[0] for t in todo], n, max_resends)
         stats["resent"] += 1

@@ -85,11 +85,16 @@ def test_full_job_through_workers_equals_embedded(service_env, workers):
     # Events: one start and one end per (stage, item), then exactly one final event.
     evs = client.get(f"/v1/jobs/{job['id']}/events").text
     assert evs.count("event: job") == 2 and '"status":"succeeded"' in evs
-    # Inline continuation: worker "a" consumes simulator, reasoner and segmenter, so observe runs enumerate
-    # and segment_objects itself; those two never arrive through the broker. Fan-out items always do.
+    # Inline continuation: worker "a" consumes simulator, reasoner and segmenter, so observe runs enumerate,
+    # segment_objects, the list_parts fan-out (a is the only reasoner worker) and select itself: none of them
+    # arrives through the broker. With one worker per queue a fan-out elsewhere is one task for all its
+    # items (item "*"), never a chord and its join.
     log_a = (workers.logdir / "worker-a-0.log").read_text()
-    assert "grow2.stage.observe[" in log_a and "grow2.stage.list_parts[" in log_a
-    assert "grow2.stage.enumerate[" not in log_a and "grow2.stage.segment_objects[" not in log_a
+    log_b = (workers.logdir / "worker-b-1.log").read_text()
+    assert "grow2.stage.observe[" in log_a and "grow2.stage.reconstruct[" in log_b
+    for inline in ("enumerate", "segment_objects", "list_parts", "select"):
+        assert f"grow2.stage.{inline}[" not in log_a, inline
+    assert "grow2.join[" not in log_a + log_b
     metrics = client.get("/metrics").text
     assert (
         'grow2_stage_seconds_count{stage="fuse"}' in metrics

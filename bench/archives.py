@@ -62,9 +62,13 @@ def main() -> None:
     subprocess.run(
         [GROW2, "scene", "sample", "--task", "cut", "--seed", "3", "--out", str(tmp / "scene")], check=True
     )
-    one = sum(p.stat().st_size for p in (tmp / "scene").rglob("*") if p.is_file())
-    copies = args.folders or max(1, int(0.95 * limit / (one + 4096)))
+    files = [p for p in (tmp / "scene").rglob("*") if p.is_file()]
+    members = Settings().max_archive_members
+    copies = args.folders or max(1, (members - 1) // (len(files) + 2))  # + the folder entries
     body = archive(tmp / "scene", copies)
+    while len(body) > 0.98 * limit and copies > 1:  # the body limit binds first: fewer folders
+        copies = int(copies * 0.98 * limit / len(body))
+        body = archive(tmp / "scene", copies)
     env = {
         **os.environ,
         "GROW2_BROKER_URL": url,
@@ -120,7 +124,8 @@ def main() -> None:
         ms = np.array(lat) * 1e3
         print(
             f"archives: {args.rounds} rounds of 3 concurrent {len(body) / 2**20:.1f} MiB archives "
-            f"({copies} scene folders each, body limit {limit / 2**20:.0f} MiB) in {spent:.1f} s; statuses {sorted(set(codes))}"
+            f"({copies} scene folders, {copies * (len(files) + 2)} members each; limits {limit / 2**20:.0f} MiB body, "
+            f"{members} members) in {spent:.1f} s; statuses {sorted(set(codes))}"
         )
         print(
             f"gateway RSS: idle {idle:.0f} MB, peak {max(peak):.0f} MB (+{max(peak) - idle:.0f} MB; "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import threading
 import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
@@ -39,6 +40,8 @@ class Gateway:
         self.store: RedisJobStore | MemoryJobStore
         self.celery: Any = None
         self.pool: ThreadPoolExecutor | None = None
+        self._archive_pool = None
+        self._pool_lock = threading.Lock()
         if self.celery_mode:
             from services.common.celery_app import make_celery
 
@@ -56,8 +59,21 @@ class Gateway:
             self.store = MemoryJobStore(stall_after=settings.stall_after)
             self.pool = ThreadPoolExecutor(settings.embedded_workers, thread_name_prefix="grow2-job")
 
+    def archive_pool(self):
+        """A small process pool (spawned on first use) for archive parsing; see routes/batches.py."""
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with self._pool_lock:
+            if self._archive_pool is None:
+                self._archive_pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
+            return self._archive_pool
+
     def close(self) -> None:
-        """Stop the background threads (the reaper, the artifact sweeper)."""
+        """Stop the background threads (the reaper, the artifact sweeper, the benchmark feeder) and the
+        archive process pool."""
+        if self._archive_pool is not None:
+            self._archive_pool.shutdown(wait=False, cancel_futures=True)
         if getattr(self, "reaper", None) is not None:
             self.reaper.stop()
         if getattr(self, "_sweeper_stop", None) is not None:
@@ -174,6 +190,7 @@ class Gateway:
         s, log = self.settings, logging.getLogger(__name__)
         stop = self._feeder_stop = threading.Event()
         kinds: dict[str, bool] = {}  # job id → is a benchmark
+        down = [False]
         plans: dict = {}
 
         def loop() -> None:
@@ -201,8 +218,11 @@ class Gateway:
                                 self.store.finish(
                                     jid, "failed", error=f"benchmark: {type(exc).__name__}: {exc}"
                                 )
-                except Exception:  # the store is down, or one benchmark's round failed: next round
-                    log.warning("benchmark feeder round failed", exc_info=True)
+                    down[0] = False
+                except Exception:  # the store is down: next round (logged once per outage)
+                    if not down[0]:
+                        log.warning("benchmark feeder round failed", exc_info=True)
+                    down[0] = True
 
         threading.Thread(target=loop, daemon=True, name="grow2-benchmark-feeder").start()
 

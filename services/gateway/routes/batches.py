@@ -104,9 +104,12 @@ async def batch_archive(request: Request, gw: GatewayDep, key: ApiKey):
 
 def _archive_records(gw: Gateway, form, base: dict) -> list[dict | str]:
     s = gw.settings
-    folders = scene_folders(
-        form_file(form, "archive"), s.max_batch, s.max_archive_bytes, s.max_archive_members, s.max_pixels
-    )
+    data = form_file(form, "archive")
+    # Parsing and checking the members is pure-Python work that would hold the GIL (and so the event loop)
+    # for seconds: it runs in a helper process; this thread only waits.
+    folders = gw.archive_pool().submit(
+        scene_folders, data, s.max_batch, s.max_archive_bytes, s.max_archive_members, s.max_pixels
+    ).result()
     return [
         {**base, "scene": {"archive": gw.put_artifact(tar, "application/x-tar"), "folder": name}}
         for name, tar in folders

@@ -196,33 +196,37 @@ class Gateway:
         def loop() -> None:
             while not stop.wait(s.benchmark_interval):
                 try:
-                    if not self.store.try_lock("benchmarks", s.benchmark_interval * 0.9):
+                    if not self.store.try_lock("benchmarks", max(s.benchmark_interval, 60.0)):
                         continue
-                    ids = self.store.active_ids()
-                    for jid in list(kinds):
-                        if jid not in ids:
-                            del kinds[jid]
-                    window = None
-                    for jid in ids:
-                        if jid not in kinds:
-                            try:
-                                kinds[jid] = "benchmark" in self.store.request(jid)
-                            except KeyError:
-                                continue
-                        if kinds[jid]:
-                            window = self.benchmark_window() if window is None else window
-                            try:
-                                feed_once(self.store, jid, self.start_episode, window, plans)
-                            except (ValueError, KeyError, TypeError) as exc:  # its own fault: it ends
-                                log.warning("benchmark %s failed", jid, exc_info=True)
-                                self.store.finish(
-                                    jid, "failed", error=f"benchmark: {type(exc).__name__}: {exc}"
-                                )
+                    try:
+                        feed_round()
+                    finally:
+                        self.store.unlock("benchmarks")
                     down[0] = False
                 except Exception:  # the store is down: next round (logged once per outage)
                     if not down[0]:
                         log.warning("benchmark feeder round failed", exc_info=True)
                     down[0] = True
+
+        def feed_round() -> None:
+            ids = self.store.active_ids()
+            for jid in list(kinds):
+                if jid not in ids:
+                    del kinds[jid]
+            window = None
+            for jid in ids:
+                if jid not in kinds:
+                    try:
+                        kinds[jid] = "benchmark" in self.store.request(jid)
+                    except KeyError:
+                        continue
+                if kinds[jid]:
+                    window = self.benchmark_window() if window is None else window
+                    try:
+                        feed_once(self.store, jid, self.start_episode, window, plans)
+                    except (ValueError, KeyError, TypeError) as exc:  # its own fault: it ends
+                        log.warning("benchmark %s failed", jid, exc_info=True)
+                        self.store.finish(jid, "failed", error=f"benchmark: {type(exc).__name__}: {exc}")
 
         threading.Thread(target=loop, daemon=True, name="grow2-benchmark-feeder").start()
 

@@ -114,8 +114,11 @@ class Reaper(threading.Thread):
     def run(self) -> None:
         while not self._stop.wait(self.interval):
             try:
-                if self.store.try_lock("reaper", self.interval * 0.9):
-                    reap_once(self.app, self.store, self.lease, self.max_resends)
+                if self.store.try_lock("reaper", max(self.interval, 60.0)):
+                    try:
+                        reap_once(self.app, self.store, self.lease, self.max_resends)
+                    finally:
+                        self.store.unlock("reaper")
             except Exception:  # the store or the broker is down: try again next round
                 log.warning("reaper round failed", exc_info=True)
 

@@ -87,6 +87,9 @@ class MemoryJobStore(_StallRule):
     def try_lock(self, name: str, ttl: float) -> bool:
         return True
 
+    def unlock(self, name: str) -> None:
+        pass
+
     def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
         with self._lock:
             j = self._jobs.get(job_id)

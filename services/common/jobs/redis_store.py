@@ -144,6 +144,10 @@ class RedisJobStore(_StallRule):
         """A short lock shared by every process (one reaper round at a time across gateways)."""
         return bool(self.r.set(f"{self.P}lock:{name}", "1", nx=True, ex=max(1, int(ttl))))
 
+    def unlock(self, name: str) -> None:
+        """Release ``try_lock``'s lock once the round is done (the TTL only covers a holder that died)."""
+        self.r.delete(f"{self.P}lock:{name}")
+
     def stage_start(self, job_id: str, stage: str, item: str | None) -> bool:
         ev = json.dumps(_event("stage_start", stage=stage, item=item))
         return bool(self._start(keys=[self._k(job_id), self._k(job_id, ":ev")], args=[stage, _now(), ev]))

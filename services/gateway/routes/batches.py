@@ -107,9 +107,11 @@ def _archive_records(gw: Gateway, form, base: dict) -> list[dict | str]:
     data = form_file(form, "archive")
     # Parsing and checking the members is pure-Python work that would hold the GIL (and so the event loop)
     # for seconds: it runs in a helper process; this thread only waits.
-    folders = gw.archive_pool().submit(
-        scene_folders, data, s.max_batch, s.max_archive_bytes, s.max_archive_members, s.max_pixels
-    ).result()
+    folders = (
+        gw.archive_pool()
+        .submit(scene_folders, data, s.max_batch, s.max_archive_bytes, s.max_archive_members, s.max_pixels)
+        .result()
+    )
     return [
         {**base, "scene": {"archive": gw.put_artifact(tar, "application/x-tar"), "folder": name}}
         for name, tar in folders

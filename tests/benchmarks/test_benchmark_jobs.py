@@ -17,6 +17,17 @@ from services.gateway.app import create_app
 pytestmark = pytest.mark.slow
 
 
+def _fewest() -> int:
+    from collections import Counter
+
+    from services.common.episodes import load_scene_set
+
+    return min(Counter(s["task"] for s in load_scene_set()["scenes"]).values())
+
+
+_FEWEST = min(_fewest(), 20)  # one more is refused: by the set, or by the limit of 20
+
+
 def _client(tmp_path, **kw) -> TestClient:
     s = Settings(broker_url=None, artifacts_dir=tmp_path / "art", benchmark_interval=0.2, **kw)
     return TestClient(create_app(s))
@@ -68,7 +79,7 @@ def test_a_benchmark_runs_its_episodes_as_jobs_and_reports_the_table(tmp_path):
         ({"methods": ["oracle"], "tasks": ["stir"]}, "tasks"),
         ({"methods": ["oracle"], "scenes": 0}, "scenes"),
         ({"methods": ["oracle"], "scenes": 21}, "scenes"),
-        ({"methods": ["oracle"], "tasks": ["all"], "scenes": 20}, "scenes"),  # the set has fewer cut scenes
+        ({"methods": ["oracle"], "tasks": ["all"], "scenes": _FEWEST + 1}, "scenes"),  # more than the set has
         ({"methods": ["oracle", "oracle"]}, "methods"),
         ({"methods": ["oracle"], "trials": 4}, "trials"),
         ({"methods": ["pipeline"], "reconstructor": "sam3d"}, "reconstructor"),  # no checkpoints here

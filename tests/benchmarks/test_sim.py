@@ -61,3 +61,13 @@ def test_a_ground_request_with_simulate_executes_its_plan_in_physics(tmp_path):
     assert r["plan"]["success"] and sim["mode"] == "attached" and sim["execution"]["grasp_ok"]
     assert sim["success"] and sim["flags"]["driven_down"] and sim["measures"]["depth_m"] >= 0.005
     assert "simulate" in r["timings"]
+
+
+def test_the_committed_scene_set_still_passes_its_oracle(tmp_path):
+    """The short CI version of the physics benchmark: the oracle on the first admitted scene of every task
+    of the committed set (5 scenes, 1 method) must succeed, as it did when the set was built — a physics,
+    planner or task-check regression shows here."""
+    cfg = SimBenchSettings(("oracle",), scenes=1, trials=1)
+    summary = run(tmp_path / "run", cfg)
+    per = summary["methods"]["oracle"]
+    assert per["average"] == 1.0, {t: per[t] for t in cfg.tasks}

@@ -174,7 +174,9 @@ def bench_sim_scenes(
 @bench_app.command("sim")
 def bench_sim(
     out: Annotated[Path, typer.Option(help="Folder for episodes.jsonl, results.json, table.md, chart.png.")],
-    methods: Annotated[str, typer.Option(help="Comma-separated: oracle, random-tool, pipeline.")] = "oracle",
+    methods: Annotated[
+        str, typer.Option(help="Comma-separated: oracle, random-tool, pipeline, single-view, icp-oneshot.")
+    ] = "oracle",
     tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
     scenes: Annotated[int, typer.Option(help="Scenes per task (from the scene set).")] = 20,
     trials: Annotated[int, typer.Option(help="Trials (seeds) per scene.")] = 3,

@@ -152,6 +152,8 @@ def feed_once(
         plans.pop(bench_id, None)
         return bench["status"]
     spec = store.request(bench_id)["benchmark"]
+    if bench["status"] == "queued":  # first round: the benchmark is running (one stage_start event)
+        store.stage_start(bench_id, "episodes", None)
     if bench_id not in plans:
         plans[bench_id] = plan_episodes(spec)
     plan = plans[bench_id]

@@ -49,7 +49,9 @@ def archive(folder: Path, copies: int) -> bytes:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--folders", type=int, default=0, help="folders per archive (0: as many as fit the body limit)")
+    ap.add_argument(
+        "--folders", type=int, default=0, help="folders per archive (0: as many as fit the body limit)"
+    )
     ap.add_argument("--rounds", type=int, default=2)
     args = ap.parse_args()
     from services.common.settings import Settings
@@ -108,6 +110,7 @@ def main() -> None:
         codes = []
         t0 = time.perf_counter()
         for _ in range(args.rounds):
+
             def up(_i: int) -> None:
                 with httpx.Client(timeout=600) as c:
                     r = c.post(f"{base}/v1/batches/archive", files={"archive": ("a.tar", body)})

@@ -17,52 +17,20 @@ import argparse
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import redis
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.redis_server import free_port, start_redis  # noqa: E402
+
 GROW2 = str(Path(sys.executable).with_name("grow2"))
 BODY = {"scene": {"task": "pound", "seed": 2}, "options": {"plan": False, "n_views": 8}}
 FINAL = ("succeeded", "failed", "cancelled")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_redis(port: int, folder: Path) -> subprocess.Popen:
-    p = subprocess.Popen(
-        [
-            "redis-server",
-            "--port",
-            str(port),
-            "--bind",
-            "127.0.0.1",
-            "--dir",
-            str(folder),
-            "--save",
-            "",
-            "--appendonly",
-            "yes",
-        ],
-        stdout=subprocess.DEVNULL,
-    )
-    r = redis.Redis(port=port)
-    for _ in range(200):
-        try:
-            r.ping()
-            return p
-        except redis.exceptions.ConnectionError:
-            time.sleep(0.05)
-    raise RuntimeError("redis-server did not start")
 
 
 def worker(env: dict, queues: str, name: str, log: Path) -> subprocess.Popen:
@@ -124,7 +92,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="grow2-faults-"))
     port = free_port()
     url = f"redis://127.0.0.1:{port}/0"
-    server = start_redis(port, tmp)
+    server = start_redis(port, tmp, aof=True)
     env = {
         **os.environ,
         "GROW2_BROKER_URL": url,
@@ -181,7 +149,7 @@ def main() -> None:
         server.terminate()
         server.wait(10)
         time.sleep(2.0)
-        server = start_redis(port, tmp)
+        server = start_redis(port, tmp, aof=True)
         t_restart = time.time()
         done = wait_all(client, ids, 600)
         late = max((d["ended_at"] - t_restart for d in done.values()), default=float("nan"))

@@ -65,7 +65,12 @@ def main() -> None:
     port = free_port()
     url = f"redis://127.0.0.1:{port}/0"
     server = start_redis(port, tmp)
-    env = {**os.environ, "GROW2_BROKER_URL": url, "GROW2_ARTIFACTS_DIR": str(tmp / "art"), "HF_HUB_OFFLINE": "1"}
+    env = {
+        **os.environ,
+        "GROW2_BROKER_URL": url,
+        "GROW2_ARTIFACTS_DIR": str(tmp / "art"),
+        "HF_HUB_OFFLINE": "1",
+    }
     procs = [
         subprocess.Popen(
             [GROW2, "worker", "--queues", QUEUES, "--name", f"w{i}@%h", "--loglevel", "WARNING"],

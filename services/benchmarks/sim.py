@@ -44,9 +44,9 @@ from services.common.episodes import (
     PIPELINE_METHODS,
     SCENE_SET,
     failed_episode,
-    load_scene_set,
     pipeline_body,
     pipeline_record,
+    scene_entries,
 )
 from services.common.episodes import plan_failure_stage as _failure_stage
 from services.common.errors import InvalidInputError
@@ -351,13 +351,7 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    doc = load_scene_set(cfg.scene_set)
-    entries = {t: [s for s in doc["scenes"] if s["task"] == t][: cfg.scenes] for t in cfg.tasks}
-    for t, es in entries.items():
-        if len(es) < cfg.scenes:
-            raise InvalidInputError(
-                "scenes", f"the scene set has {len(es)} {t} scenes, asked for {cfg.scenes}"
-            )
+    entries = scene_entries(cfg.tasks, cfg.scenes, cfg.scene_set)
     episodes = out / "episodes.jsonl"
     done = {}
     if episodes.exists():

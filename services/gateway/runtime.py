@@ -139,16 +139,8 @@ class Gateway:
         job_id = uuid.uuid4().hex
         meta = {"key": key} if batch is None else {"key": key, "batch": batch}
         try:
-            self.store.create(job_id, record, meta)
+            self._launch(job_id, record, meta)
             self.store.own_artifacts(key, artifact_ids(record))  # the uploaded inputs
-            if self.celery is not None:
-                from services.pipeline.celery_exec import submit
-
-                submit(self.celery, self.store, job_id)
-            else:
-                from services.pipeline.runner import context_for, run_inline
-
-                self.pool.submit(run_inline, context_for(self.settings), self.store, job_id)
         except Exception as exc:
             with contextlib.suppress(Exception):  # the store may be what is down
                 self.store.finish(job_id, "failed", error=f"could not be queued: {exc}")
@@ -159,7 +151,12 @@ class Gateway:
         """A benchmark's episode as a job of the benchmark's key (no admission: the benchmark was admitted
         and its feeder bounds how many run at once)."""
         job_id = uuid.uuid4().hex
-        self.store.create(job_id, record, {"key": key, "benchmark": benchmark})
+        self._launch(job_id, record, {"key": key, "benchmark": benchmark})
+        return job_id
+
+    def _launch(self, job_id: str, record: dict, meta: dict) -> None:
+        """Create the job record and submit it (Celery, or the embedded pool)."""
+        self.store.create(job_id, record, meta)
         if self.celery is not None:
             from services.pipeline.celery_exec import submit
 
@@ -168,7 +165,6 @@ class Gateway:
             from services.pipeline.runner import context_for, run_inline
 
             self.pool.submit(run_inline, context_for(self.settings), self.store, job_id)
-        return job_id
 
     def benchmark_window(self) -> int:
         """Episodes in flight per benchmark: the setting, else twice the live simulator workers (embedded:

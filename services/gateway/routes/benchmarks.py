@@ -7,7 +7,7 @@ import uuid
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi.responses import JSONResponse
 
 from services.common.schemas import BenchmarkOut, BenchmarkRequest, EpisodeOut
 from services.gateway.deps import ApiKey, GatewayDep
@@ -153,16 +153,10 @@ async def benchmark_events(
 ):
     """Server-sent events: ``stage_end`` with stage ``launch`` when an episode's job starts and ``episode``
     when it has ended (item = method/task/seed/trial), then the benchmark's final status."""
-    from services.gateway.routes.jobs import _stream
+    from services.gateway.routes.jobs import event_stream
 
     await run_in_threadpool(_bench, gw, bench_id, key)
-    last = request.headers.get("last-event-id")
-    start_at = int(last) if last and last.isascii() and last.isdigit() and len(last) <= 7 else after
-    return StreamingResponse(
-        _stream(gw, request, bench_id, start_at),
-        media_type="text/event-stream",
-        headers={"Cache-Control": "no-cache"},
-    )
+    return event_stream(gw, request, bench_id, after)
 
 
 __all__ = ["router"]

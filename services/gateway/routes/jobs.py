@@ -64,6 +64,11 @@ async def events(
     """Server-sent events: one per stage start/end (with seconds) and the job's status changes; the stream
     ends after the final status."""
     gw.get_job(job_id, key)
+    return event_stream(gw, request, job_id, after)
+
+
+def event_stream(gw: Gateway, request: Request, job_id: str, after: int) -> StreamingResponse:
+    """The SSE response for a job's (or a benchmark's) events from ``Last-Event-ID`` (bounded) or ``after``."""
     last = request.headers.get("last-event-id")
     start_at = int(last) if last and last.isascii() and last.isdigit() and len(last) <= 7 else after
     return StreamingResponse(

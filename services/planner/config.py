@@ -46,6 +46,9 @@ class GraspSettings:
     min_width: float = 0.002
     max_candidates: int = 20
     seed: int = 0
+    # Where the contact line may sit along the hand's z (m from panda_hand): the pads span 0.0946–0.1121;
+    # 0.105 is their centre, deeper values hold a part lying flat by the fingertips.
+    contact_depths: tuple[float, ...] = (0.105, 0.108, 0.1105)
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,9 @@ class Grasp:
 
     @property
     def tcp(self) -> np.ndarray:
-        return self.T_world_ee[:3, :3] @ [0.0, 0.0, TCP_Z] + self.T_world_ee[:3, 3]
+        """The contact line's centre (3,), world frame: ``details['depth']`` m along the hand's z."""
+        depth = self.details.get("depth", TCP_Z)
+        return self.T_world_ee[:3, :3] @ [0.0, 0.0, depth] + self.T_world_ee[:3, 3]
 
 
 class GraspSampler(Protocol):
@@ -77,16 +79,19 @@ class GripperModel:
         return [(self.hand, T_world_ee), (self.finger, T_world_ee @ left), (self.finger, T_world_ee @ right)]
 
 
-def hand_pose(center: np.ndarray, closing: np.ndarray, approach: np.ndarray) -> np.ndarray:
-    """T_world_ee of panda_hand whose grasp point is ``center`` with fingers along ``closing`` (y) and the
-    approach along ``approach`` (z, made orthogonal to y)."""
+def hand_pose(
+    center: np.ndarray, closing: np.ndarray, approach: np.ndarray, depth: float = TCP_Z
+) -> np.ndarray:
+    """T_world_ee of panda_hand whose point ``depth`` m along its z (default the grasp point between the
+    pads) is ``center``, with fingers along ``closing`` (y) and the approach along ``approach`` (z, made
+    orthogonal to y)."""
     y = closing / np.linalg.norm(closing)
     z = approach - (approach @ y) * y
     z /= np.linalg.norm(z)
     x = np.cross(y, z)
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
-    T[:3, 3] = center - TCP_Z * z
+    T[:3, 3] = center - depth * z
     return T
 
 
@@ -129,6 +134,18 @@ class AntipodalSampler:
         flat = np.where(norm > 1e-6, flat / np.maximum(norm, 1e-12), -n1)
         dirs.append(flat)
         fn = np.asarray(tool.face_normals)
+        # Interpolated vertex normals (Phong) as well: a faceted round handle is round, and its facets'
+        # normals miss the horizontal pair by half a facet angle.
+        vn = np.asarray(tool.vertex_normals)
+        faces = np.asarray(tool.faces)
+
+        def smooth(fid: np.ndarray, uv: np.ndarray) -> np.ndarray:
+            w = np.stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
+            n = np.einsum("nk,nkd->nd", w, vn[faces[fid]])
+            return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+        near = scene.compute_closest_points(o3d.core.Tensor(p1.astype(np.float32)))
+        sn1 = smooth(near["primitive_ids"].numpy(), near["primitive_uvs"].numpy())
         region_width = float(
             np.ptp(points @ np.linalg.svd(points - points.mean(0), full_matrices=False)[2][2])
         )
@@ -138,7 +155,10 @@ class AntipodalSampler:
             hit = scene.cast_rays(o3d.core.Tensor(rays))
             t = hit["t_hit"].numpy()
             fid = hit["primitive_ids"].numpy()
-            for i in np.flatnonzero(np.isfinite(t)):
+            ok = np.isfinite(t)
+            sn2 = np.zeros_like(p1)
+            sn2[ok] = smooth(fid[ok], hit["primitive_uvs"].numpy()[ok])
+            for i in np.flatnonzero(ok):
                 w = float(t[i] + 1e-4)
                 if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
                     continue
@@ -146,7 +166,9 @@ class AntipodalSampler:
                 n2 = fn[fid[i]]
                 a1, a2 = float(n1[i] @ -axis), float(n2 @ axis)
                 if a1 < cos_f or a2 < cos_f:
-                    continue
+                    a1, a2 = float(sn1[i] @ -axis), float(sn2[i] @ axis)
+                    if a1 < cos_f or a2 < cos_f:
+                        continue
                 candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2)))
         if not candidates:
             raise InvalidInputError(
@@ -176,17 +198,28 @@ class AntipodalSampler:
                 approach = np.cos(ang) * base + np.sin(ang) * other
                 if approach[2] > 0.0:  # approach level or downwards: the pre-grasp stays above the grasp
                     continue
-                T = hand_pose(c, closing, approach)
-                if table_height is not None and self._below_table(T, w, table_height):
-                    continue
-                if self._collides(manager, T, w):
-                    continue
-                down = float(-approach[2])
-                central = 1.0 - min(1.0, float(np.linalg.norm(c - centre)) / scale)
-                score = 0.5 * anti + 0.3 * down + 0.2 * central
-                grasps.append(
-                    Grasp(T, w, np.stack([a, b]), score, {"antipodality": anti, "approach_down": down})
-                )
+                # The contact line at the pads' centre first, then nearer the fingertips: a part lying
+                # flat on the table is held by the tips, which must stay above the table.
+                for depth in cfg.contact_depths:
+                    T = hand_pose(c, closing, approach, depth)
+                    if table_height is not None and self._below_table(T, w, table_height):
+                        continue
+                    if self._collides(manager, T, w):
+                        continue
+                    down = float(-approach[2])
+                    central = 1.0 - min(1.0, float(np.linalg.norm(c - centre)) / scale)
+                    at_centre = 1.0 - abs(depth - TCP_Z) / 0.01
+                    score = 0.45 * anti + 0.3 * down + 0.15 * central + 0.1 * at_centre
+                    grasps.append(
+                        Grasp(
+                            T,
+                            w,
+                            np.stack([a, b]),
+                            score,
+                            {"antipodality": anti, "approach_down": down, "depth": depth},
+                        )
+                    )
+                    break
             if len(grasps) >= 4 * cfg.max_candidates:
                 break
         grasps.sort(key=lambda g: -g.score)

@@ -91,6 +91,38 @@ def reach_problem(T_world_ee: np.ndarray) -> str | None:
     return None
 
 
+class IKScreen:
+    """Collision-aware IK feasibility of one hand pose, cheap enough to run before every RRT attempt: CLIK
+    from the start configuration, then from random ones, stopping at the first solution within the joint
+    limits whose arm is clear of the table, the target and the obstacles (the tool is left out: it moves
+    with the hand). ``screen(T_world_ee)`` → None, or why no solution was found."""
+
+    def __init__(self, planner, start_q: np.ndarray, seed: int = 0, tries: int = 6) -> None:
+        self.pl, self.q0, self.tries = planner, np.asarray(start_q, dtype=np.float64), tries
+        self.rng = np.random.default_rng(seed)
+        self.idx = planner.link_name_2_idx[planner.move_group]
+        lim = np.array([np.ravel(x)[:2] for x in planner.pinocchio_model.get_joint_limits()[:7]])
+        self.lo, self.hi = lim[:, 0], lim[:, 1]
+
+    def __call__(self, T_world_ee: np.ndarray) -> str | None:
+        pl, pose = self.pl, _pose(T_world_ee)
+        hit: str | None = None
+        for k in range(self.tries):
+            init = self.q0.copy()
+            if k:
+                init[:7] = self.rng.uniform(self.lo, self.hi)
+            q, ok, _ = pl.pinocchio_model.compute_IK_CLIK(self.idx, pose, init, [])
+            if not ok or not pl.wrap_joint_limit(q):
+                continue
+            pl.planning_world.set_qpos_all(q[pl.move_group_joint_indices])
+            coll = pl.planning_world.check_collision()
+            if not coll:
+                return None
+            c = coll[0]
+            hit = f"{c.link_name1 or c.object_name1} would hit {c.object_name2 or c.link_name2}"
+        return f"no collision-free IK solution ({hit})" if hit else "no IK solution (out of reach)"
+
+
 class PandaPlanner:
     """One planning world per attempt (mplib setup costs ~15 ms)."""
 
@@ -103,7 +135,7 @@ class PandaPlanner:
 
     def _world(
         self,
-        tool: trimesh.Trimesh,
+        tool: trimesh.Trimesh | None,
         target: trimesh.Trimesh,
         obstacles: Sequence[trimesh.Trimesh],
         point_cloud: np.ndarray | None,
@@ -121,9 +153,11 @@ class PandaPlanner:
                 "table", Pose(p=[(x0 + x1) / 2, (y0 + y1) / 2, -0.0205]), [fcl.CollisionObject(box)], [Pose()]
             )
         )
-        for name, mesh in [("tool", tool), ("target", target)] + [
-            (f"obstacle{i}", m) for i, m in enumerate(obstacles)
-        ]:
+        for name, mesh in (
+            ([("tool", tool)] if tool is not None else [])
+            + [("target", target)]
+            + [(f"obstacle{i}", m) for i, m in enumerate(obstacles)]
+        ):
             pl.planning_world.add_object(
                 fcl.FCLObject(name, Pose(), [fcl.CollisionObject(_bvh(mesh))], [Pose()])
             )
@@ -163,12 +197,15 @@ class PandaPlanner:
         t0 = time.perf_counter()
         failures: list[dict] = []
         attempt = 0
+        screen = IKScreen(self._world(None, target, obstacles, point_cloud, table), q, cfg.seed)
         while attempt < cfg.max_attempts and time.perf_counter() - t0 < cfg.timeout:
             grasp, variant = grasps[attempt % len(grasps)], attempt  # resample grasp and key poses together
             attempt += 1
             ee = [(n, M @ grasp.T_world_ee) for n, M in key_poses(variant)]
             reasons = [(n, reach_problem(T)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
             bad = [(n, r) for n, r in reasons if r]
+            if not bad:  # every hand pose needs a collision-free IK solution before RRT is tried
+                bad = [(n, r) for n, T in [("grasp", grasp.T_world_ee), *ee] if (r := screen(T))][:1]
             if bad:
                 failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
                 continue

@@ -9,8 +9,9 @@ as it lies (equivalently ``T_world_tool(key) · T_tool_ee(grasp)`` with the tool
 placement).
 
 Normals: region normals are the reconstructed mesh's outward face normals. A region's normal is their
-area-weighted mean (unit); for a thin or closed region where that mean nearly cancels, the OBB axis
-closest to it is used, signed like the mean (or away from the object's centre).
+area-weighted mean (unit); for a thin region where that mean nearly cancels, the OBB axis closest to it is
+used, signed like the mean; for a closed region (a whole object, mean ≈ 0) the OBB axis closest to vertical,
+signed up: the side a tool can come from when the object stands on the table.
 
 Ambiguities — which of two OBB directions, the free rotation about an aligned axis, which sample on a
 region — are resolved deterministically for ``variant = 0`` and enumerated by ``variant = 1, 2, …``,
@@ -81,8 +82,10 @@ class RegionGeometry:
         if np.linalg.norm(m) >= 0.5:
             return m / np.linalg.norm(m)
         axes = self.obb.rotation.T
-        k = int(np.argmax(np.abs(axes @ m))) if np.linalg.norm(m) > 1e-6 else 2
-        a = axes[k]
+        if np.linalg.norm(m) < 0.1:  # a closed region (a whole object): its accessible side faces up
+            a = axes[int(np.argmax(np.abs(axes[:, 2])))]
+            return a if a[2] >= 0 else -a
+        a = axes[int(np.argmax(np.abs(axes @ m)))]
         return a if a @ m >= 0 else -a
 
     def face_normals(

@@ -88,6 +88,15 @@ class RegionGeometry:
         a = axes[int(np.argmax(np.abs(axes @ m)))]
         return a if a @ m >= 0 else -a
 
+    def approach_normals(self) -> list[np.ndarray]:
+        """Directions a tool may come from, best first: the region's normal; for a closed region (a whole
+        object on the table) also its four horizontal OBB sides, for when the way from above is blocked."""
+        n = self.normal()
+        if np.linalg.norm(self.normals.mean(axis=0)) >= 0.1:
+            return [n]
+        sides = [a for a in self.obb.rotation.T if abs(a[2]) < 0.5]
+        return [n, *[sg * a for a in sides for sg in (1.0, -1.0)]]
+
     def face_normals(
         self, lever: np.ndarray | None = None, toward: np.ndarray | None = None, min_support: float = 0.02
     ) -> list[np.ndarray]:

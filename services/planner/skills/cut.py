@@ -35,11 +35,13 @@ def cut(
     variant: int = 0,
     grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
-    """Pre-cut: cutting vector opposite the target normal, ``cut_offset`` above it; post: ``cut_depth`` in —
+    """Pre-cut: cutting vector opposite the target normal (variants 8, 16, … take a whole target's sides),
+    ``cut_offset`` above it; post: ``cut_depth`` in —
     at most 70 % of the function region's extent along the cutting vector, so the blade, not the hand
     behind it, enters the target."""
     o, v = cutting_vector(tool_fn, variant)
-    nB = target_fn.normal()
+    normals = target_fn.approach_normals()  # from above first; a whole object also from its sides
+    nB = normals[(variant // 8) % len(normals)]
     R = align_with_opposite(v, nB, variant)
     top = float((target_fn.points @ nB).max())
     low = float((((tool_fn.points - o) @ R.T) @ nB).min())

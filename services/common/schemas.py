@@ -68,6 +68,14 @@ class GroundOptions(BaseModel):
     )
     plan: bool = Field(True, description="key poses, grasps and a Panda trajectory (five task types)")
     plan_timeout: float = Field(20.0, ge=1.0, le=120.0, description="planner resampling budget, s")
+    attempts: int | None = Field(
+        None,
+        ge=1,
+        le=10,
+        description="closed loop: at most this many tool selections, each checked (grasp, reach, "
+        "function-part geometry) and planned; a failed one is fed back to the reasoner with its reason. "
+        "Default: the server's GROW2_SELECT_ATTEMPTS (3); 1 = open loop",
+    )
     seed: int = Field(0, ge=0, le=2**31 - 1)
     points_per_region: int = Field(256, ge=0, le=20000, description="region points inlined in the result")
     masks: bool = Field(True, description="include per-object RLE masks")
@@ -127,6 +135,23 @@ class GroundRequest(GroundFields):
         return self
 
 
+class AttemptOut(BaseModel):
+    """One attempt of the closed loop: the choice, how it ended (``failed``, ``planned``, ``checked``:
+    feasible but not planned, ``chosen``: nothing to check against), and for a failed one the stage
+    (``feasibility`` or ``plan``), a machine-readable ``code`` and a ``reason`` sentence."""
+
+    attempt: int
+    tool: str
+    grasp_part: str
+    function_part: str
+    target: str
+    outcome: Literal["failed", "planned", "checked", "chosen"]
+    stage: str | None = None
+    code: str | None = None
+    reason: str | None = None
+    checks: dict[str, Any] = {}
+
+
 class SelectionOut(BaseModel):
     target: str
     target_part: str
@@ -135,6 +160,9 @@ class SelectionOut(BaseModel):
     function_part: str
     task_type: str
     reasoning: str = ""
+    attempts: list[AttemptOut] = Field(
+        [], description="closed loop: every tool choice made, in order (the last one is this selection)"
+    )
 
 
 class ObjectOut(BaseModel):

@@ -27,6 +27,9 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 2**20, ge=1024)
     max_pixels: int = Field(4096 * 4096, ge=64)
     max_batch: int = Field(200, ge=1)
+    select_attempts: int = Field(
+        3, ge=1, le=10, description="closed loop: tool selections tried before a job ends without a plan"
+    )
     max_benchmark_episodes: int = Field(1500, ge=1, description="episodes in one benchmark request, at most")
     max_archive_bytes: int = Field(
         512 * 2**20, ge=1024, description="archive batches: total uncompressed size"

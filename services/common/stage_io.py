@@ -18,14 +18,33 @@ from typing import Any, ClassVar, Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from services.common.vocab import LOOP_STAGES, split_key
+
 
 @dataclass
 class State:
-    """What a stage sees: the normalised request and the outputs of the stages before it (stored dumps)."""
+    """What a stage sees: the normalised request and the outputs of the stages before it (stored dumps).
+
+    ``outputs`` is the view of attempt ``attempt`` of the closed loop (``vocab.LOOP_STAGES``): its loop stages
+    under their plain names, earlier attempts hidden; ``raw`` holds every stored key. Build it with
+    :meth:`at`."""
 
     job_id: str
     request: dict
     outputs: dict[str, Any]
+    attempt: int = 1
+    raw: dict[str, Any] | None = None
+
+    @classmethod
+    def at(cls, job_id: str, request: dict, raw: dict[str, Any], attempt: int | None = None) -> State:
+        """The state of attempt ``attempt`` (None: the latest one that has stored anything)."""
+        attempt = latest_attempt(raw) if attempt is None else attempt
+        return cls(job_id, request, view(raw, attempt), attempt, raw)
+
+    def previous(self) -> list[dict[str, Any]]:
+        """Every earlier attempt's view (attempt 1 first)."""
+        raw = self.raw if self.raw is not None else self.outputs
+        return [view(raw, k) for k in range(1, self.attempt)]
 
     def out(self, stage: str) -> Any:
         """Raw stored output of a single stage (KeyError if it has not run)."""
@@ -42,6 +61,23 @@ class State:
     @property
     def options(self) -> dict:
         return self.request.get("options", {})
+
+
+def latest_attempt(raw: dict[str, Any]) -> int:
+    """The highest attempt with a stored output (1 when the loop has not gone round)."""
+    return max([split_key(k)[1] for k in raw] or [1])
+
+
+def view(raw: dict[str, Any], attempt: int) -> dict[str, Any]:
+    """Stored outputs as attempt ``attempt`` sees them: loop stages of that attempt under their plain
+    names; stages outside the loop as they are."""
+    out: dict[str, Any] = {}
+    for k, v in raw.items():
+        stage, n, item = split_key(k)
+        if stage in LOOP_STAGES and n != attempt:
+            continue
+        out[stage if item is None else f"{stage}/{item}"] = v
+    return out
 
 
 class StageOut(BaseModel):
@@ -230,6 +266,19 @@ class FuseOut(StageOut):
 
 
 # ------------------------------------------------------------------------------------------ planner
+class FeasibilityOut(StageOut):
+    """The chosen tool checked against its geometry and the robot before planning. ``feasible`` None: not
+    checked (no camera pose, or a task type without key poses). ``code`` is machine-readable
+    (``no_grasp``, ``no_antipodal_pair``, ``unreachable``, ``function_geometry``), ``reason`` a sentence."""
+
+    stage: ClassVar[str] = "feasibility"
+    feasible: bool | None
+    code: str | None = None
+    reason: str | None = None
+    checks: dict[str, Any] = {}
+    warnings: list[str] = []
+
+
 class PlanOut(StageOut):
     stage: ClassVar[str] = "plan"
     plan: dict[str, Any] | None
@@ -258,3 +307,26 @@ OUTPUTS: tuple[type[StageOut], ...] = (
     PlanOut,
     SimulateOut,
 )
+
+
+def attempt_failure(state: State) -> dict[str, Any] | None:
+    """Why ``state``'s attempt of the closed loop failed — its feasibility check or its motion plan — as
+    ``{"stage", "code", "reason"}``, or None."""
+    f = FeasibilityOut.maybe(state)
+    if f is not None and f.feasible is False:
+        return {"stage": "feasibility", "code": f.code, "reason": f.reason}
+    p = PlanOut.maybe(state)
+    if p is not None and p.plan is not None and not p.plan.get("success"):
+        return {"stage": "plan", "code": "no_motion_plan", "reason": p.plan.get("failure")}
+    return None
+
+
+def previous_attempts(state: State) -> list[tuple[State, dict[str, Any]]]:
+    """Earlier attempts that failed: (their state, :func:`attempt_failure`), attempt 1 first."""
+    out = []
+    for k, outputs in enumerate(state.previous(), start=1):
+        st = State(state.job_id, state.request, outputs, k, state.raw)
+        why = attempt_failure(st)
+        if why is not None and st.has("select"):
+            out.append((st, why))
+    return out

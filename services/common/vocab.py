@@ -42,3 +42,29 @@ QUEUES: tuple[str, ...] = ("reasoner", "segmenter", "reconstructor", "grounder",
 def coarse_task(task: str) -> str:
     """A task type as the planner and the wire schema know it: itself if planned, else ``"other"``."""
     return task if task in PLANNED_TASKS else "other"
+
+
+# The closed loop (select → … → feasibility → plan, back to select with the reason): these stages run once
+# per attempt; attempt k > 1 stores its outputs as "<stage>@k" (and "<stage>@k/<item>").
+LOOP_STAGES: tuple[str, ...] = (
+    "select",
+    "reconstruct",
+    "register",
+    "segment_parts",
+    "fuse",
+    "feasibility",
+    "plan",
+)
+
+
+def attempt_key(stage: str, attempt: int = 1) -> str:
+    """The stored name of ``stage`` in attempt ``attempt`` (1-based): plain for the first attempt and for
+    stages outside the loop, ``"<stage>@<attempt>"`` otherwise."""
+    return stage if attempt <= 1 or stage not in LOOP_STAGES else f"{stage}@{attempt}"
+
+
+def split_key(key: str) -> tuple[str, int, str | None]:
+    """A stored output key → (stage, attempt, item): ``"fuse@2/tool_grasp"`` → ("fuse", 2, "tool_grasp")."""
+    head, _, item = key.partition("/")
+    stage, _, n = head.partition("@")
+    return stage, int(n) if n.isdigit() else 1, item or None

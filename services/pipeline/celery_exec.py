@@ -20,7 +20,7 @@ from celery import Celery, chord
 
 from services.common.jobs import FINAL, JobStore, RedisJobStore
 from services.common.settings import Settings
-from services.pipeline.graph import ALL_ITEMS, BY_NAME, State, next_stage
+from services.pipeline.graph import ALL_ITEMS, BY_NAME, State, next_step
 from services.pipeline.reaper import LeaseRenewer
 from services.pipeline.runner import (
     StageContext,
@@ -59,30 +59,41 @@ def transient_errors() -> tuple[type[BaseException], ...]:
 
 
 def dispatch(
-    app: Celery, store: JobStore, job_id: str, after: str | None, state: State | None = None
+    app: Celery,
+    store: JobStore,
+    job_id: str,
+    after: str | None,
+    state: State | None = None,
+    attempt: int = 1,
 ) -> bool:
-    """Send the stage after ``after`` (None: the first). Returns False when none is left (caller finishes)."""
-    state = state or load_state(store, job_id)
-    stage = next_stage(after, state)
-    while stage is not None and stage.fanout is not None:
+    """Send the stage after ``after`` (None: the first) of closed-loop attempt ``attempt``; every task
+    carries its attempt. Returns False when none is left (caller finishes)."""
+    state = state or load_state(store, job_id, attempt)
+    step = next_step(after, state)
+    while step is not None and step[0].fanout is not None:
+        stage, attempt = step
+        state = state if state.attempt == attempt else load_state(store, job_id, attempt)
         items = stage.fanout(state)
         if items and _one_worker(store, stage.queue):
             # One worker serves the queue: the items would run one after the other anyway, so one task runs
             # them all and continues (no chord, no join round trip, no result backend).
-            app.send_task(f"grow2.stage.{stage.name}", args=[job_id, ALL_ITEMS], queue=stage.queue)
+            app.send_task(f"grow2.stage.{stage.name}", args=[job_id, ALL_ITEMS, attempt], queue=stage.queue)
             return True
         if items:
             header = [
-                app.signature(f"grow2.stage.{stage.name}", args=[job_id, it], queue=stage.queue)
+                app.signature(f"grow2.stage.{stage.name}", args=[job_id, it, attempt], queue=stage.queue)
                 for it in items
             ]
-            body = app.signature("grow2.join", args=[job_id, stage.name], queue=stage.queue, immutable=True)
+            body = app.signature(
+                "grow2.join", args=[job_id, stage.name, attempt], queue=stage.queue, immutable=True
+            )
             chord(header)(body)
             return True
-        stage = next_stage(stage.name, state)  # nothing to fan out over: skip the stage
-    if stage is None:
+        step = next_step(stage.name, state)  # nothing to fan out over: skip the stage
+    if step is None:
         return False
-    app.send_task(f"grow2.stage.{stage.name}", args=[job_id, None], queue=stage.queue)
+    stage, attempt = step
+    app.send_task(f"grow2.stage.{stage.name}", args=[job_id, None, attempt], queue=stage.queue)
     return True
 
 
@@ -101,21 +112,22 @@ def register_tasks(
     local = frozenset(local_queues)
     lease_period = max(1.0, lease / 4)
 
-    def advance(job_id: str, after: str, state: State | None = None, depth: int = 0) -> None:
-        state = state or load_state(store, job_id)
-        nxt = next_stage(after, state)
-        if nxt is not None and nxt.queue in local and depth < MAX_INLINE:
+    def advance(job_id: str, after: str, attempt: int, state: State | None = None, depth: int = 0) -> None:
+        state = state or load_state(store, job_id, attempt)
+        step = next_step(after, state)
+        if step is not None and step[0].queue in local and depth < MAX_INLINE:
+            nxt, k = step
             if nxt.fanout is None:
-                if run_stage(ctx, store, job_id, nxt.name, None, transient=transient) is not None:
-                    advance(job_id, nxt.name, None, depth + 1)
+                if run_stage(ctx, store, job_id, nxt.name, None, transient=transient, attempt=k) is not None:
+                    advance(job_id, nxt.name, k, None, depth + 1)
                 return
             if _one_worker(store, nxt.queue):  # its items would queue up here anyway
-                for it in nxt.fanout(state):
-                    if run_stage(ctx, store, job_id, nxt.name, it, transient=transient) is None:
+                for it in nxt.fanout(load_state(store, job_id, k)):
+                    if run_stage(ctx, store, job_id, nxt.name, it, transient=transient, attempt=k) is None:
                         return  # the job ended (cancelled or failed)
-                advance(job_id, nxt.name, None, depth + 1)
+                advance(job_id, nxt.name, k, None, depth + 1)
                 return
-        if not dispatch(app, store, job_id, after, state):
+        if not dispatch(app, store, job_id, after, state, attempt):
             finish_job(ctx, store, job_id)
 
     def on_transient(task, job_id: str, where: str, exc: BaseException):
@@ -126,19 +138,19 @@ def register_tasks(
         raise task.retry(exc=exc, countdown=min(2.0**task.request.retries, 10.0), max_retries=MAX_RETRIES)
 
     def make(stage_name: str):
-        def run(self, job_id: str, item: str | None = None) -> None:
+        def run(self, job_id: str, item: str | None = None, attempt: int = 1) -> None:
             try:
                 with LeaseRenewer(store, job_id, lease_period):  # also over the stages run inline after it
                     if item == ALL_ITEMS:
-                        state = load_state(store, job_id)
+                        state = load_state(store, job_id, attempt)
                         for it in BY_NAME[stage_name].fanout(state):
-                            if run_stage(ctx, store, job_id, stage_name, it, transient=transient) is None:
+                            if run_stage(ctx, store, job_id, stage_name, it, transient, attempt) is None:
                                 return None  # the job ended
-                        advance(job_id, stage_name)
+                        advance(job_id, stage_name, attempt)
                         return None
-                    out = run_stage(ctx, store, job_id, stage_name, item, transient=transient)
+                    out = run_stage(ctx, store, job_id, stage_name, item, transient, attempt)
                     if out is not None and item is None:
-                        advance(job_id, stage_name)
+                        advance(job_id, stage_name, attempt)
             except StageFailedError:
                 return None
             except transient as exc:
@@ -152,18 +164,18 @@ def register_tasks(
         make(name)
 
     @app.task(name="grow2.join", bind=True)
-    def join(self, job_id: str, stage_name: str) -> None:
+    def join(self, job_id: str, stage_name: str, attempt: int = 1) -> None:
         try:
             job = store.get(job_id)
             if job is None or job["status"] in FINAL:
                 return None
-            state = load_state(store, job_id)
+            state = load_state(store, job_id, attempt)
             items = BY_NAME[stage_name].fanout(state)
             missing = [it for it in items if f"{stage_name}/{it}" not in state.outputs]
             if missing:
                 store.finish(job_id, "failed", error=f"{stage_name}: items {missing} ended without output")
                 return None
-            advance(job_id, stage_name, state)
+            advance(job_id, stage_name, attempt, state)
         except StageFailedError:
             return None
         except transient as exc:

@@ -13,7 +13,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from services.common.stage_io import SegmentObjectsOut, SegmentPartsOut, State
+from services.common.stage_io import (
+    FeasibilityOut,
+    PlanOut,
+    SegmentObjectsOut,
+    SegmentPartsOut,
+    State,
+    attempt_failure,
+)
 from services.common.vocab import QUEUES, REGIONS, ROLES
 
 __all__ = [
@@ -26,6 +33,7 @@ __all__ = [
     "State",
     "finish_fn",
     "next_stage",
+    "next_step",
     "resolve",
     "stages_for",
 ]
@@ -62,6 +70,26 @@ def _wants_simulation(state: State) -> bool:
     return _wants_plan(state) and bool(state.options.get("simulate", False))
 
 
+def _feasible_or_unchecked(state: State) -> bool:
+    out = FeasibilityOut.maybe(state)
+    return _wants_plan(state) and (out is None or out.feasible is not False)
+
+
+def max_attempts(state: State) -> int:
+    """The closed loop's bound: ``options.attempts``, else the server's ``GROW2_SELECT_ATTEMPTS``."""
+    n = state.options.get("attempts")
+    if n is None:
+        from services.common.settings import get_settings
+
+        n = get_settings().select_attempts
+    return max(1, int(n))
+
+
+def failed_attempt(state: State) -> dict | None:
+    """Why this attempt's choice failed (see ``stage_io.attempt_failure``), or None."""
+    return attempt_failure(state)
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("observe", "simulator", "services.simulator.stages:observe", when=lambda s: "scene" in s.request),
     Stage("enumerate", "reasoner", "services.reasoner.stages:enumerate_objects"),
@@ -74,7 +102,8 @@ STAGES: tuple[Stage, ...] = (
     Stage("register", "grounder", "services.grounder.stages:register_and_render", fanout=lambda s: [*ROLES]),
     Stage("segment_parts", "segmenter", "services.segmenter.stages:segment_parts"),
     Stage("fuse", "grounder", "services.grounder.stages:fuse", fanout=_regions),
-    Stage("plan", "planner", "services.planner.stages:plan", when=_wants_plan),
+    Stage("feasibility", "planner", "services.planner.stages:feasibility", when=_wants_plan),
+    Stage("plan", "planner", "services.planner.stages:plan", when=_feasible_or_unchecked),
     Stage("simulate", "simulator", "services.simulator.stages:simulate", when=_wants_simulation),
 )
 # A benchmark episode of a method that does not run the stage graph (oracle, random-tool, icp-oneshot):
@@ -100,7 +129,8 @@ def finish_fn(state: State) -> str:
 
 
 def next_stage(after: str | None, state: State) -> Stage | None:
-    """The first stage after ``after`` (None: the first) whose condition holds; None when done."""
+    """The first stage after ``after`` (None: the first) whose condition holds, in ``state``'s attempt;
+    None when done. The loop back to ``select`` is :func:`next_step`'s."""
     graph = stages_for(state)
     names = [s.name for s in graph]
     start = 0 if after is None else names.index(after) + 1
@@ -108,6 +138,55 @@ def next_stage(after: str | None, state: State) -> Stage | None:
         if s.applies(state):
             return s
     return None
+
+
+LOOP_BACK = "select"
+
+
+def next_step(after: str | None, state: State) -> tuple[Stage, int] | None:
+    """(stage, attempt) to run after ``after`` of ``state.attempt``; None when the job is done.
+
+    The bounded loop: when this attempt's choice failed (its feasibility check or its motion plan) and
+    fewer than :func:`max_attempts` were made, the next step is ``select`` of the next attempt, which sees
+    every earlier attempt and its reason. A failed last attempt goes on (the result lists every attempt)."""
+    if after in ("feasibility", "plan") and failed_attempt(state) is not None:
+        if state.attempt < max_attempts(state):
+            return BY_NAME[LOOP_BACK], state.attempt + 1
+        if after == "feasibility":  # the last choice cannot be planned: skip the planner
+            after = "plan"
+    nxt = next_stage(after, state)
+    return None if nxt is None else (nxt, state.attempt)
+
+
+def attempts(state: State) -> list[dict]:
+    """Every attempt up to ``state``'s: its choice, how it ended and why (``result.selection.attempts``)."""
+    out = []
+    for k, outputs in enumerate([*state.previous(), state.outputs], start=1):
+        st = State(state.job_id, state.request, outputs, k, state.raw)
+        sel = outputs.get("select", {}).get("selection")
+        if sel is None:
+            continue
+        failed = failed_attempt(st)
+        f = FeasibilityOut.maybe(st)
+        out.append(
+            {
+                "attempt": k,
+                "tool": sel.get("tool"),
+                "grasp_part": sel.get("grasp_part"),
+                "function_part": sel.get("function_part"),
+                "target": sel.get("target"),
+                "outcome": "failed"
+                if failed
+                else "planned"
+                if PlanOut.maybe(st) is not None and (PlanOut.of(st).plan or {}).get("success")
+                else "checked"
+                if f is not None and f.feasible
+                else "chosen",
+                **({} if failed is None else failed),
+                **({} if f is None else {"checks": f.checks}),
+            }
+        )
+    return out
 
 
 def resolve(path: str) -> Callable[..., Any]:

@@ -21,13 +21,22 @@ import time
 
 from services.common.jobs import FINAL
 from services.common.stage_io import State
-from services.pipeline.graph import ALL_ITEMS, BY_NAME, stages_for
+from services.pipeline.graph import (
+    ALL_ITEMS,
+    BY_NAME,
+    LOOP_BACK,
+    failed_attempt,
+    max_attempts,
+    stages_for,
+)
 
 log = logging.getLogger(__name__)
 
 
 def pending(state: State) -> list[tuple[str, str, str | None]]:
-    """(stage, queue, item) tasks a job is waiting for: the first applicable stage with a missing output."""
+    """(stage, queue, item) tasks a job is waiting for in ``state``'s closed-loop attempt: the first
+    applicable stage with a missing output — or, when the attempt failed and the loop goes round, the next
+    attempt's ``select`` (see :func:`pending_attempt`)."""
     for st in stages_for(state):
         if not st.applies(state):
             continue
@@ -40,6 +49,14 @@ def pending(state: State) -> list[tuple[str, str, str | None]]:
         if missing:
             return [(st.name, st.queue, it) for it in missing]
     return []
+
+
+def pending_attempt(state: State) -> tuple[int, list[tuple[str, str, str | None]]]:
+    """(attempt, tasks) a job waits for: the next attempt's ``select`` when its latest attempt failed and
+    the loop goes round, else the latest attempt's pending tasks."""
+    if failed_attempt(state) is not None and state.attempt < max_attempts(state):
+        return state.attempt + 1, [(LOOP_BACK, BY_NAME[LOOP_BACK].queue, None)]
+    return state.attempt, pending(state)
 
 
 def reap_once(app, store, lease: float, max_resends: int, now: float | None = None) -> dict[str, int]:
@@ -58,7 +75,7 @@ def reap_once(app, store, lease: float, max_resends: int, now: float | None = No
         state = load_state(store, job_id)
         if "benchmark" in state.request:  # no stage graph: the gateway's feeder owns it and renews it
             continue
-        todo = pending(state)
+        attempt, todo = pending_attempt(state)
         if not todo:  # every output is there but the final write was lost
             from services.common.settings import get_settings
 
@@ -94,7 +111,9 @@ def reap_once(app, store, lease: float, max_resends: int, now: float | None = No
         # One task for the missing items of a fan-out: it runs them and continues (a lost chord's join
         # is not needed); a single stage is re-sent as it was.
         app.send_task(
-            f"grow2.stage.{stage}", args=[job_id, ALL_ITEMS if todo[0][2] is not None else None], queue=queue
+            f"grow2.stage.{stage}",
+            args=[job_id, ALL_ITEMS if todo[0][2] is not None else None, attempt],
+            queue=queue,
         )
         store.touch(job_id)
         log.warning("job %s: lease expired, re-sent %s (%d/%d)", job_id, [t[0] for t in todo], n, max_resends)

@@ -22,6 +22,7 @@ from services.common.stage_io import (
     State,
 )
 from services.common.vocab import REGIONS
+from services.pipeline.graph import attempts
 
 
 def stage_timings(events: list[dict]) -> dict[str, float]:
@@ -99,9 +100,15 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
         "fired": seg.fallback.fired + seg_parts.fallback.fired,
         "recovered": seg.fallback.recovered + seg_parts.fallback.recovered,
     }
+    tried = attempts(state)
+    for a in tried[:-1]:
+        warnings.append(
+            f"closed loop: attempt {a['attempt']} ({a['tool']}: grasp {a['grasp_part']}, function "
+            f"{a['function_part']}) failed in {a.get('stage')}: {a.get('reason')}; re-selected"
+        )
     result = {
         "instruction": sel.instruction,
-        "selection": sel.selection.model_dump(mode="json"),
+        "selection": {**sel.selection.model_dump(mode="json"), "attempts": tried},
         "objects": objects,
         "regions": regions,
         "registration": registration,

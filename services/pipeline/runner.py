@@ -17,7 +17,8 @@ from typing import Any
 from services.common.artifacts import ArtifactStore
 from services.common.jobs import FINAL, JobStore
 from services.common.settings import Settings
-from services.pipeline.graph import BY_NAME, State, finish_fn, next_stage, resolve
+from services.common.vocab import attempt_key
+from services.pipeline.graph import BY_NAME, State, finish_fn, next_step, resolve
 
 log = logging.getLogger(__name__)
 
@@ -57,8 +58,9 @@ def describe(stage: str, exc: BaseException) -> str:
     return f"{stage}: {type(exc).__name__}: {exc}"
 
 
-def load_state(store: JobStore, job_id: str) -> State:
-    return State(job_id, store.request(job_id), store.outputs(job_id))
+def load_state(store: JobStore, job_id: str, attempt: int | None = None) -> State:
+    """The job's state in closed-loop attempt ``attempt`` (None: the latest that stored anything)."""
+    return State.at(job_id, store.request(job_id), store.outputs(job_id), attempt)
 
 
 def run_stage(
@@ -68,8 +70,11 @@ def run_stage(
     stage_name: str,
     item: str | None = None,
     transient: tuple[type[BaseException], ...] = (),
+    attempt: int = 1,
 ) -> Any:
-    """Run one (stage, item) of a job; returns its output, or None when the job has already ended.
+    """Run one (stage, item) of closed-loop attempt ``attempt`` of a job; returns its output, or None when
+    the job has already ended. Stored as ``attempt_key(stage, attempt)[/item]``, so a redelivered task of
+    attempt 2 returns attempt 2's output and never redoes attempt 1.
 
     Errors in ``transient`` propagate (the executor retries); any other error fails the job and raises
     :class:`StageFailedError`.
@@ -77,11 +82,12 @@ def run_stage(
     job = store.get(job_id)
     if job is None or job["status"] in FINAL:
         return None
-    state = load_state(store, job_id)
-    key = stage_name if item is None else f"{stage_name}/{item}"
-    if key in state.outputs:
-        return state.outputs[key]
-    if not store.stage_start(job_id, stage_name, item):
+    state = load_state(store, job_id, attempt)
+    stored = attempt_key(stage_name, attempt)
+    key = stored if item is None else f"{stored}/{item}"
+    if key in state.raw:
+        return state.raw[key]
+    if not store.stage_start(job_id, stored, item):
         return None
     stage = BY_NAME[stage_name]
     t0 = time.perf_counter()
@@ -94,7 +100,7 @@ def run_stage(
         log.warning("job %s failed in %s", job_id, key, exc_info=True)
         store.finish(job_id, "failed", error=reason)
         raise StageFailedError(reason) from exc
-    store.stage_end(job_id, stage_name, item, out, time.perf_counter() - t0)
+    store.stage_end(job_id, stored, item, out, time.perf_counter() - t0)
     return out
 
 
@@ -114,6 +120,7 @@ def run_inline(
 ) -> None:
     """Embedded executor: every stage in this process, fan-out items on a thread pool."""
     after: str | None = None
+    attempt = 1
     own = pool is None
     pool = pool or ThreadPoolExecutor(4, thread_name_prefix="grow2-stage")
     try:
@@ -121,17 +128,25 @@ def run_inline(
             job = store.get(job_id)
             if job is None or job["status"] in FINAL:
                 return
-            state = load_state(store, job_id)
-            stage = next_stage(after, state)
-            if stage is None:
+            step = next_step(after, load_state(store, job_id, attempt))
+            if step is None:
                 finish_job(ctx, store, job_id)
                 return
+            stage, attempt = step
+            state = load_state(store, job_id, attempt)
             try:
                 if stage.fanout is None:
-                    run_stage(ctx, store, job_id, stage.name)
+                    run_stage(ctx, store, job_id, stage.name, attempt=attempt)
                 else:
                     items = stage.fanout(state)
-                    list(pool.map(lambda it, s=stage: run_stage(ctx, store, job_id, s.name, it), items))
+                    list(
+                        pool.map(
+                            lambda it, s=stage, k=attempt: run_stage(
+                                ctx, store, job_id, s.name, it, attempt=k
+                            ),
+                            items,
+                        )
+                    )
             except StageFailedError:
                 return
             except Exception as exc:  # a bug in a fan-out rule or the store: the job must still end

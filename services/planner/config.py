@@ -60,3 +60,22 @@ class MotionSettings:
     timeout: float = 60.0
     max_attempts: int = 40
     seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory
+
+
+class FeasibilitySettings(BaseSettings):
+    """The closed loop's check of a chosen tool before planning (env prefix ``FEASIBILITY_``). Lengths in m.
+
+    The function-part geometry each task needs, measured on the reconstructed mesh's region: a cutting
+    part is thin, a lifting part thin enough to go under a handle, a sweeping part broad, a pounding part
+    solid, a pouring part hollow (share of its surface facing its own inside)."""
+
+    model_config = SettingsConfigDict(env_prefix="FEASIBILITY_", frozen=True)
+
+    cut_max_thickness: float = Field(0.012, gt=0, description="thinnest extent of a cutting part")
+    lift_max_thickness: float = Field(0.02, gt=0, description="thinnest extent of a lifting part")
+    sweep_min_width: float = Field(0.02, gt=0, description="middle extent of a sweeping part")
+    pound_min_thickness: float = Field(0.006, gt=0, description="thinnest extent of a pounding part")
+    pour_min_concave: float = Field(
+        0.15, ge=0, le=1, description="share of a pouring part's surface that faces its own inside"
+    )
+    reach_pairs: int = Field(24, ge=1, description="(grasp, key-pose variant) pairs tried for reach")

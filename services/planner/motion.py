@@ -91,6 +91,13 @@ def reach_problem(T_world_ee: np.ndarray) -> str | None:
     return None
 
 
+def tool_under_table(M: np.ndarray, tool_points: np.ndarray, tolerance: float = 0.002) -> str | None:
+    """Why the tool moved by key pose ``M`` (4, 4) would be inside the table (its lowest point below
+    z = −``tolerance``), or None."""
+    z = float((tool_points @ M[:3, :3].T + M[:3, 3])[:, 2].min())
+    return None if z >= -tolerance else f"the tool would be {1000 * -z:.0f} mm inside the table"
+
+
 class IKScreen:
     """Collision-aware IK feasibility of one hand pose, cheap enough to run before every RRT attempt: CLIK
     from the start configuration, then from random ones, stopping at the first solution within the joint
@@ -179,11 +186,13 @@ class PandaPlanner:
         point_cloud: np.ndarray | None = None,
         table: tuple[tuple[float, float], tuple[float, float]] = ((-0.25, 1.05), (-0.65, 0.65)),
         validator: Callable[[Trajectory, Grasp], str | None] | None = None,
+        first: int = 0,
     ) -> MotionResult:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
         [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
         (an independent re-check) may reject a planned trajectory with a reason; the attempt then counts as
-        failed and the next grasp / variant is tried."""
+        failed and the next grasp / variant is tried. Attempt k pairs grasp k mod len(grasps) with key-pose
+        variant k; ``first`` is where to start (the feasibility check's reachable pair)."""
         cfg = self.cfg
         q = np.asarray(start_q, dtype=np.float64)
         if q.shape == (7,):
@@ -197,12 +206,16 @@ class PandaPlanner:
         t0 = time.perf_counter()
         failures: list[dict] = []
         attempt = 0
+        tool_pts = np.asarray(tool.vertices, dtype=np.float64)
         screen = IKScreen(self._world(None, target, obstacles, point_cloud, table), q, cfg.seed)
         while attempt < cfg.max_attempts and time.perf_counter() - t0 < cfg.timeout:
-            grasp, variant = grasps[attempt % len(grasps)], attempt  # resample grasp and key poses together
+            k = first + attempt
+            grasp, variant = grasps[k % len(grasps)], k  # resample grasp and key poses together
             attempt += 1
-            ee = [(n, M @ grasp.T_world_ee) for n, M in key_poses(variant)]
+            motions = key_poses(variant)
+            ee = [(n, M @ grasp.T_world_ee) for n, M in motions]
             reasons = [(n, reach_problem(T)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
+            reasons += [(n, tool_under_table(M, tool_pts)) for n, M in motions]
             bad = [(n, r) for n, r in reasons if r]
             if not bad:  # every hand pose needs a collision-free IK solution before RRT is tried
                 bad = [(n, r) for n, T in [("grasp", grasp.T_world_ee), *ee] if (r := screen(T))][:1]

@@ -1,42 +1,52 @@
-"""The planner service's stage: key poses, grasps and a Panda trajectory from the three world-frame regions.
+"""The planner service's stages: the closed loop's feasibility check of the chosen tool (grasp, reach,
+function-part geometry) and the plan — key poses, grasps and a Panda trajectory from the three world-frame
+regions.
 
-Needs the camera pose (world frame: the Panda's base at the origin, z up, table top at z = 0); without it,
-or for task types without key-pose definitions, the job gets a warning and no plan.
+Both need the camera pose (world frame: the Panda's base at the origin, z up, table top at z = 0); without
+it, or for task types without key-pose definitions, nothing is checked and the job gets a warning and no
+plan.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
 from services.common.camera import transform_points
 from services.common.observation import load_observation
-from services.common.stage_io import FuseOut, PlanOut, RegisterOut, SelectOut, State
+from services.common.stage_io import FeasibilityOut, FuseOut, PlanOut, RegisterOut, SelectOut, State
 from services.common.vocab import REGIONS
 
 
-def plan(ctx, state: State, item: str | None) -> dict:
-    from services.planner.config import MotionSettings
+@dataclass
+class _Inputs:
+    """The world-frame inputs of both planner stages (see :func:`_inputs`)."""
+
+    task: str
+    tool: trimesh.Trimesh
+    target: trimesh.Trimesh
+    regions: dict
+    cloud: np.ndarray
+    names: dict
+
+
+def _inputs(ctx, state: State) -> _Inputs | str:
+    """World-frame meshes, regions and the other objects' points, or why there is nothing to plan."""
     from services.planner.skills import RegionGeometry, skills
-    from services.planner.tool_use import plan_tool_use
 
     sel = SelectOut.of(state).selection
     task = sel.task_type
     fused = FuseOut.items(state)
     planned = tuple(skills())
     if task not in planned:
-        return PlanOut(
-            plan=None, warnings=[f"no motion plan: key poses are defined for {planned}, not {task!r}"]
-        ).dump()
+        return f"key poses are defined for {planned}, not {task!r}"
     if set(fused) != set(REGIONS):
-        return PlanOut(
-            plan=None, warnings=[f"no motion plan: regions {sorted(set(REGIONS) - set(fused))} missing"]
-        ).dump()
+        return f"regions {sorted(set(REGIONS) - set(fused))} missing"
     obs = load_observation(ctx.artifacts, state)
     if obs.T_world_camera is None:
-        return PlanOut(
-            plan=None, warnings=["no motion plan: the request has no camera pose (T_world_camera)"]
-        ).dump()
+        return "the request has no camera pose (T_world_camera)"
     T = obs.T_world_camera
     reg = RegisterOut.items(state)
 
@@ -52,16 +62,58 @@ def plan(ctx, state: State, item: str | None) -> dict:
     others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
     cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
     cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    names = {"tool": sel.tool, "grasp_part": sel.grasp_part, "function_part": sel.function_part}
+    return _Inputs(task, world_mesh("tool"), world_mesh("target"), geo, cloud[::4], names)
+
+
+def feasibility(ctx, state: State, item: str | None) -> dict:
+    """The closed loop's check of the chosen tool (grasp, reach, function-part geometry) before planning;
+    ``feasible`` None (with a warning) when there is nothing to check against."""
+    from services.planner.feasibility import check_feasibility
+
+    inp = _inputs(ctx, state)
+    if isinstance(inp, str):
+        return FeasibilityOut(feasible=None, reason=f"not checked: {inp}").dump()
+    r = inp.regions
+    v = check_feasibility(
+        inp.task,
+        inp.tool,
+        inp.target,
+        r["tool_grasp"],
+        r["tool_function"],
+        r["target_function"],
+        inp.names,
+        point_cloud=inp.cloud,
+    )
+    return FeasibilityOut(feasible=v.feasible, code=v.code, reason=v.reason, checks=v.checks).dump()
+
+
+def _reachable_pair(state: State) -> int:
+    """The attempt index of the (grasp, variant) pair the feasibility check found reachable (0: none)."""
+    f = FeasibilityOut.maybe(state)
+    reach = (f.checks.get("reach") or {}) if f is not None else {}
+    return int(reach.get("variant", 0))
+
+
+def plan(ctx, state: State, item: str | None) -> dict:
+    from services.planner.config import MotionSettings
+    from services.planner.tool_use import plan_tool_use
+
+    inp = _inputs(ctx, state)
+    if isinstance(inp, str):
+        return PlanOut(plan=None, warnings=[f"no motion plan: {inp}"]).dump()
     timeout = float(state.options.get("plan_timeout", 20.0))
+    r = inp.regions
     out = plan_tool_use(
-        task,
-        world_mesh("tool"),
-        world_mesh("target"),
-        geo["tool_grasp"],
-        geo["tool_function"],
-        geo["target_function"],
+        inp.task,
+        inp.tool,
+        inp.target,
+        r["tool_grasp"],
+        r["tool_function"],
+        r["target_function"],
         motion=MotionSettings(timeout=timeout),
-        point_cloud=cloud[::4],
+        point_cloud=inp.cloud,
+        first_attempt=_reachable_pair(state),
     )
     warnings = [] if out.success else [f"planning failed: {out.failure}"]
     return PlanOut(plan=out.to_dict(), warnings=warnings).dump()

@@ -69,8 +69,10 @@ def plan_tool_use(
     sweep_direction: np.ndarray | None = None,
     with_motion: bool = True,
     point_cloud: np.ndarray | None = None,
+    first_attempt: int = 0,
 ) -> PlanOutput:
-    """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target."""
+    """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target.
+    ``first_attempt``: the (grasp, key-pose variant) pair to try first (see ``PandaPlanner.plan``)."""
     s = settings or KeyPoseSettings()
     obstacles = obstacles or []
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
@@ -118,7 +120,15 @@ def plan_tool_use(
         )
 
     res = PandaPlanner(motion).plan(
-        start_q, tool, target, grasps, poses, obstacles, point_cloud=point_cloud, validator=recheck
+        start_q,
+        tool,
+        target,
+        grasps,
+        poses,
+        obstacles,
+        point_cloud=point_cloud,
+        validator=recheck,
+        first=first_attempt,
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0

@@ -16,11 +16,13 @@ Deterministic: ties break by name. ``reasoning`` explains the choice.
 from __future__ import annotations
 
 import re
+from collections.abc import Collection
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from services.common.errors import InvalidInputError
 from services.common.vocab import coarse_task
 from services.reasoner.parsing import Selection
 
@@ -202,6 +204,13 @@ STOPWORDS = {
 }
 
 
+class NoToolLeftError(InvalidInputError):
+    """Every candidate tool was excluded by earlier attempts of the closed loop."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__("selection", message)
+
+
 def task_type(instruction: str) -> str:
     """The finer task type named by the instruction ("other" when no task word is found)."""
     text = " " + re.sub(r"[^a-z ]+", " ", instruction.lower()) + " "
@@ -345,8 +354,11 @@ def find_target(instruction: str, names: list[str]) -> str:
     return names[int(np.argmax(sims))]
 
 
-def select(instruction: str, candidates: list[Candidate]) -> Selection:
-    """Choose target, tool and parts for ``instruction`` among ``candidates``."""
+def select(
+    instruction: str, candidates: list[Candidate], exclude: Collection[str] = frozenset()
+) -> Selection:
+    """Choose target, tool and parts for ``instruction`` among ``candidates``; tools named in ``exclude``
+    (earlier attempts that failed) are not chosen again. Raises ``NoToolLeftError`` when none is left."""
     if len(candidates) < 2:
         raise ValueError("need at least a target and one other object")
     names = [c.name for c in candidates]
@@ -354,7 +366,7 @@ def select(instruction: str, candidates: list[Candidate]) -> Selection:
     target = next(c for c in candidates if c.name == find_target(instruction, names))
     scored = []
     for c in candidates:
-        if c is target:
+        if c is target or c.name in exclude:
             continue
         pscore, fpart = _part_score(task, c.parts)
         g = geometry(c, target)
@@ -363,6 +375,10 @@ def select(instruction: str, candidates: list[Candidate]) -> Selection:
         prior = _prior(task, c.name)
         score = 0.45 * pscore + 0.25 * gscore + 0.30 * prior
         scored.append((score, c.name, c, fpart, pscore, gscore))
+    if not scored:
+        raise NoToolLeftError(
+            f"no candidate tool is left for {target.name!r}: {sorted(exclude)} were checked and fail"
+        )
     scored.sort(key=lambda x: (-x[0], x[1]))
     score, _, tool, fpart, pscore, gscore = scored[0]
     if fpart == "shaft" and "handle" not in tool.parts and "tip" in tool.parts:

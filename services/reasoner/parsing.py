@@ -30,6 +30,27 @@ class Selection(BaseModel):
     reasoning: str = ""
 
 
+class Rejected(BaseModel):
+    """An earlier attempt's choice that was checked and failed (the closed loop), with why: ``code``
+    machine-readable (``no_grasp``, ``unreachable``, ``function_geometry``, ``no_motion_plan``…), ``reason``
+    a sentence."""
+
+    model_config = ConfigDict(frozen=True)
+
+    tool: str
+    grasp_part: str
+    function_part: str
+    code: str | None = None
+    reason: str | None = None
+
+    def same_choice(self, sel: Selection) -> bool:
+        return (sel.tool, sel.grasp_part, sel.function_part) == (
+            self.tool,
+            self.grasp_part,
+            self.function_part,
+        )
+
+
 class _RawSelection(BaseModel):
     model_config = ConfigDict(populate_by_name=True, extra="ignore")
 

@@ -14,9 +14,11 @@ from services.common.stage_io import (
     SelectionRecord,
     SelectOut,
     State,
+    previous_attempts,
 )
 from services.reasoner.backends.base import Reasoner
 from services.reasoner.config import ReasonerSettings
+from services.reasoner.parsing import Rejected
 
 
 def _reasoner(ctx) -> tuple[ReasonerSettings, Reasoner]:
@@ -58,7 +60,23 @@ def select(ctx, state: State, item: str | None) -> dict:
     order = [n for n in SegmentObjectsOut.of(state).order if n in parts]
     if len(order) < 2:
         raise InvalidInputError("observation", f"need a tool and a target, found objects {order}")
-    sel = r.select(load_observation(ctx.artifacts, state), instruction, {n: parts[n] for n in order})
+    rejected = [
+        Rejected(
+            **{k: getattr(SelectOut.of(st).selection, k) for k in ("tool", "grasp_part", "function_part")},
+            code=why.get("code"),
+            reason=why.get("reason"),
+        )
+        for st, why in previous_attempts(state)
+    ]
+    try:
+        sel = r.select(
+            load_observation(ctx.artifacts, state), instruction, {n: parts[n] for n in order}, rejected
+        )
+    except Exception as exc:
+        if not rejected:
+            raise
+        tried = "; ".join(f"attempt {k}: {x.tool} ({x.reason or x.code})" for k, x in enumerate(rejected, 1))
+        raise InvalidInputError("selection", f"no other tool to try after {tried} ({exc})") from exc
     record = SelectionRecord(**sel.model_dump())
     warnings = []
     hint = state.request.get("task_type")

@@ -3,10 +3,11 @@ tool, target and parts) over one observation."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from services.common.observation import Observation
-from services.reasoner.parsing import Selection
+from services.reasoner.parsing import Rejected, Selection
 
 
 class Reasoner(Protocol):
@@ -29,6 +30,13 @@ class Reasoner(Protocol):
         """Load whatever loads lazily (called once at worker start)."""
         ...
 
-    def select(self, obs: Observation, instruction: str, parts: dict[str, list[str]]) -> Selection:
-        """Tool, target and parts for ``instruction`` among the candidates ``parts`` (name → part names)."""
+    def select(
+        self,
+        obs: Observation,
+        instruction: str,
+        parts: dict[str, list[str]],
+        rejected: Sequence[Rejected] = (),
+    ) -> Selection:
+        """Tool, target and parts for ``instruction`` among the candidates ``parts`` (name → part names),
+        never one of the ``rejected`` choices of earlier attempts (the closed loop feeds their reasons)."""
         ...

@@ -4,10 +4,12 @@ arbitrary image, so it takes the names from a scene-kit scene's labels (and says
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from services.common.errors import InvalidInputError
 from services.common.observation import Observation
 from services.reasoner import knowledge
-from services.reasoner.parsing import Selection
+from services.reasoner.parsing import Rejected, Selection
 
 
 class KnowledgeReasoner:
@@ -32,10 +34,17 @@ class KnowledgeReasoner:
     def list_parts(self, obs: Observation, name: str) -> list[str]:
         return knowledge.list_parts(name)
 
-    def select(self, obs: Observation, instruction: str, parts: dict[str, list[str]]) -> Selection:
+    def select(
+        self,
+        obs: Observation,
+        instruction: str,
+        parts: dict[str, list[str]],
+        rejected: Sequence[Rejected] = (),
+    ) -> Selection:
+        """The best-scoring tool; a tool of a rejected attempt is excluded and the next best taken."""
         pm, nrm = obs.points, obs.normals
         cands = []
         for n in parts:
             m = obs.mask(n)
             cands.append(knowledge.Candidate(n, parts[n], pm[m], nrm[m]))
-        return knowledge.select(instruction, cands)
+        return knowledge.select(instruction, cands, exclude={r.tool for r in rejected})

@@ -3,13 +3,15 @@ answer validated and re-asked (:mod:`services.reasoner.questions`)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from services.common.chat import ChatBackend
 from services.common.images import png_bytes
 from services.common.observation import Observation
 from services.reasoner import questions
-from services.reasoner.parsing import Selection
+from services.reasoner.parsing import Rejected, Selection
 
 
 def crop_png(rgb: np.ndarray, mask: np.ndarray, pad: int = 8) -> bytes:
@@ -37,5 +39,11 @@ class VLMReasoner:
     def list_parts(self, obs: Observation, name: str) -> list[str]:
         return questions.list_parts(self.chat, crop_png(obs.rgb, obs.mask(name)), name, self.max_reasks)
 
-    def select(self, obs: Observation, instruction: str, parts: dict[str, list[str]]) -> Selection:
-        return questions.select_tool(self.chat, obs.png, instruction, parts, self.max_reasks)
+    def select(
+        self,
+        obs: Observation,
+        instruction: str,
+        parts: dict[str, list[str]],
+        rejected: Sequence[Rejected] = (),
+    ) -> Selection:
+        return questions.select_tool(self.chat, obs.png, instruction, parts, self.max_reasks, rejected)

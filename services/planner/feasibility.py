@@ -1,0 +1,174 @@
+"""Is the chosen tool usable before any motion is planned? The closed loop's check, in this order, stopping
+at the first failure (each failure has a machine-readable ``code`` and a sentence a person understands):
+
+1. ``no_antipodal_pair`` / ``no_grasp``: the grasp region has no antipodal pair that fits the Panda's
+   opening, or none of its grasps clears the table and the target (thin parts lying flat are held by the
+   fingertips; see :mod:`services.planner.grasps`).
+2. ``unreachable``: for no (grasp, key-pose variant) pair does every hand pose — the grasp and each key
+   pose — have a collision-free IK solution (:class:`services.planner.motion.IKScreen`).
+3. ``function_geometry``: the tool's function part lacks the shape the task needs, measured on its region
+   of the reconstructed mesh (:class:`services.planner.config.FeasibilitySettings`).
+
+World frame throughout (z up, robot base at the origin, table top at z = 0), metres.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from services.common.errors import InvalidInputError
+from services.common.robot import HOME, MAX_OPENING
+from services.planner.config import FeasibilitySettings, KeyPoseSettings
+from services.planner.grasps import AntipodalSampler, GraspSampler
+from services.planner.skills import RegionGeometry, key_poses
+
+
+@dataclass
+class Verdict:
+    """``feasible``; on failure ``code`` and ``reason``; ``checks``: what each check measured."""
+
+    feasible: bool
+    code: str | None = None
+    reason: str | None = None
+    checks: dict = field(default_factory=dict)
+
+
+def _mm(x: float) -> str:
+    return f"{1000 * x:.0f} mm"
+
+
+def robust_extents(points: np.ndarray, q: float = 2.0) -> np.ndarray:
+    """(3,) ascending extents (m) along the principal axes, between the ``q``-th and (100 − ``q``)-th
+    percentiles: a fused region's few stray points do not make a blade thick."""
+    rel = points - points.mean(axis=0)
+    _, _, vt = np.linalg.svd(rel, full_matrices=False)
+    proj = rel @ vt.T
+    return np.sort(np.percentile(proj, 100 - q, axis=0) - np.percentile(proj, q, axis=0))
+
+
+def function_geometry(task: str, fn: RegionGeometry, s: FeasibilitySettings) -> tuple[str | None, dict]:
+    """Why the function region's shape does not suit ``task`` (None when it does), and the measures:
+    OBB extents (m, ascending) and the share of surface facing the region's own inside."""
+    rel = fn.points - fn.points.mean(axis=0)
+    ext = robust_extents(fn.points)
+    concave = float(np.mean(np.einsum("ij,ij->i", fn.normals, rel) < 0))
+    m = {"extents": [round(float(e), 4) for e in ext], "concave_share": round(concave, 3)}
+    thin, mid = float(ext[0]), float(ext[1])
+    if task == "cut" and thin > s.cut_max_thickness:
+        return (
+            f"is {_mm(thin)} thick at its thinnest: a cutting part is at most {_mm(s.cut_max_thickness)}",
+            m,
+        )
+    if task == "lift" and thin > s.lift_max_thickness:
+        return (
+            f"is {_mm(thin)} thick at its thinnest: a part that goes under a handle is at most "
+            f"{_mm(s.lift_max_thickness)}",
+            m,
+        )
+    if task == "sweep" and mid < s.sweep_min_width:
+        return f"is {_mm(mid)} wide: a sweeping part is at least {_mm(s.sweep_min_width)}", m
+    if task == "pound" and thin < s.pound_min_thickness:
+        return f"is {_mm(thin)} thin: a striking part is at least {_mm(s.pound_min_thickness)} thick", m
+    if task == "pour" and concave < s.pour_min_concave:
+        return (
+            f"is not hollow ({concave:.0%} of its surface faces inwards; a container has at least "
+            f"{s.pour_min_concave:.0%})",
+            m,
+        )
+    return None, m
+
+
+def check_feasibility(
+    task: str,
+    tool: trimesh.Trimesh,
+    target: trimesh.Trimesh,
+    grasp_region: RegionGeometry,
+    tool_fn: RegionGeometry,
+    target_fn: RegionGeometry,
+    names: dict[str, str],
+    point_cloud: np.ndarray | None = None,
+    start_q: np.ndarray = HOME,
+    settings: FeasibilitySettings | None = None,
+    key_settings: KeyPoseSettings | None = None,
+    sampler: GraspSampler | None = None,
+) -> Verdict:
+    """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
+    ``grasp_part``, ``function_part`` (for the sentences)."""
+    from services.planner.motion import IKScreen, PandaPlanner, reach_problem, tool_under_table
+
+    s = settings or FeasibilitySettings()
+    ks = key_settings or KeyPoseSettings()
+    tool_name, gp, fp = (
+        names.get("tool", "tool"),
+        names.get("grasp_part", "grasp part"),
+        names.get("function_part", "function part"),
+    )
+    checks: dict = {}
+    ext = np.sort(np.asarray(grasp_region.obb.extents, dtype=float))
+    lies = float(np.asarray(tool.vertices)[:, 2].max())
+    shape = f"its {gp} is {_mm(ext[0])} × {_mm(ext[1])} × {_mm(ext[2])}"
+    sampler = sampler or AntipodalSampler()
+    try:
+        grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target])
+    except InvalidInputError:
+        checks["grasp"] = {"grasps": 0, "antipodal_pairs": 0}
+        return Verdict(
+            False,
+            "no_antipodal_pair",
+            f"the {tool_name} cannot be held: {shape} and no two opposite faces of it fit the Panda's "
+            f"{_mm(MAX_OPENING)} opening",
+            checks,
+        )
+    checks["grasp"] = {"grasps": len(grasps)}
+    if not grasps:
+        return Verdict(
+            False,
+            "no_grasp",
+            f"the {tool_name} lies {_mm(lies)} high and {shape}: no parallel-jaw grasp of it clears the "
+            "table and the target",
+            checks,
+        )
+    planner = PandaPlanner()
+    screen = IKScreen(planner._world(None, target, [], point_cloud, ((-0.25, 1.05), (-0.65, 0.65))), start_q)
+    tool_pts = np.asarray(tool.vertices, dtype=np.float64)
+    why: Counter = Counter()
+    reached = None
+    for k in range(s.reach_pairs):
+        g, variant = grasps[k % len(grasps)], k
+        try:
+            plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts)
+        except InvalidInputError as exc:
+            return Verdict(False, "function_geometry", f"no key poses: {exc}", checks)
+        poses = [("grasp", g.T_world_ee), *[(kp.name, kp.M @ g.T_world_ee) for kp in plan.poses]]
+        under = [(kp.name, r) for kp in plan.poses if (r := tool_under_table(kp.M, tool_pts))]
+        bad = (
+            under[0]
+            if under
+            else next(
+                ((n, r) for n, T in poses if (r := reach_problem(T) or screen(T))),
+                None,
+            )
+        )
+        if bad is None:
+            reached = {"grasp": k % len(grasps), "variant": variant}
+            break
+        why[bad] += 1
+    checks["reach"] = {"pairs_tried": min(k + 1, s.reach_pairs), **(reached or {})}
+    if reached is None:
+        (pose, r), _ = why.most_common(1)[0]
+        checks["reach"]["first_failure"] = {"pose": pose, "reason": r}
+        return Verdict(
+            False,
+            "unreachable",
+            f"no grasp of the {tool_name}'s {gp} lets the Panda reach the {pose} pose: {r}",
+            checks,
+        )
+    problem, measures = function_geometry(task, tool_fn, s)
+    checks["function_geometry"] = measures
+    if problem is not None:
+        return Verdict(False, "function_geometry", f"the {tool_name}'s {fp} {problem}", checks)
+    return Verdict(True, checks=checks)

@@ -147,3 +147,24 @@ def test_client_errors_are_not_retried(serve):
     with pytest.raises(BackendError, match="HTTP 401"):
         b.chat("s", "u")
     assert b.requests == 1
+
+
+def test_rejected_choices_reach_the_model_through_the_versioned_prompt_addition(serve):
+    """The closed loop's feedback: the paper's prompt + "these choices were checked and fail because …";
+    an answer repeating a rejected choice is re-asked with why."""
+    from services.reasoner.parsing import Rejected
+
+    book = GOOD.replace('"tool object": "plate"', '"tool object": "book"').replace(
+        '"tool grasp part": "rim", "tool action part": "rim"',
+        '"tool grasp part": "spine", "tool action part": "cover"',
+    )
+    srv = serve([completion(GOOD), completion(book)])
+    why = "the plate lies 23 mm high: no parallel-jaw grasp of it clears the table"
+    rejected = [Rejected(tool="plate", grasp_part="rim", function_part="rim", code="no_grasp", reason=why)]
+    sel = select_tool(_backend(srv.url), PNG, "cut the cake", PARTS, rejected=rejected)
+    assert (sel.tool, sel.grasp_part, sel.function_part) == ("book", "spine", "cover")
+    system = srv.bodies[0]["messages"][0]["content"]
+    system = system if isinstance(system, str) else " ".join(c.get("text", "") for c in system)
+    assert "These choices were already checked" in system and why in system and '"plate"' in system
+    retry = json.dumps(srv.bodies[1]["messages"][1]["content"])
+    assert "already checked and fails" in retry

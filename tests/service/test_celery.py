@@ -56,7 +56,13 @@ def test_full_job_through_workers_equals_embedded(service_env, workers):
     assert job["status"] == "succeeded", job["error"]
     res = job["result"]
     emb = _embedded(service_env)
-    assert res["selection"] == emb["selection"]
+
+    # The same choices; the attempts' measures (region extents at 0.1 mm) follow the geometry's tolerance.
+    def choice(sel: dict) -> tuple:
+        tried = [(a["tool"], a["outcome"], a.get("code")) for a in sel["attempts"]]
+        return {k: v for k, v in sel.items() if k != "attempts"}, tried
+
+    assert choice(res["selection"]) == choice(emb["selection"])
     assert set(res["regions"]) == set(emb["regions"]) == {"tool_grasp", "tool_function", "target_function"}
     store = ArtifactStore(service_env["GROW2_ARTIFACTS_DIR"])
     # Same geometry to 0.1 mm, what a surface point is good for (the views are 640×480 renders of a

@@ -312,11 +312,13 @@ OUTPUTS: tuple[type[StageOut], ...] = (
 def attempt_failure(state: State) -> dict[str, Any] | None:
     """Why ``state``'s attempt of the closed loop failed — its feasibility check or its motion plan — as
     ``{"stage", "code", "reason"}``, or None."""
+    p = PlanOut.maybe(state)
+    if p is not None and p.plan is not None and p.plan.get("success"):
+        return None  # planned: the planner's search has the last word over the cheap check
     f = FeasibilityOut.maybe(state)
     if f is not None and f.feasible is False:
         return {"stage": "feasibility", "code": f.code, "reason": f.reason}
-    p = PlanOut.maybe(state)
-    if p is not None and p.plan is not None and not p.plan.get("success"):
+    if p is not None and p.plan is not None:
         return {"stage": "plan", "code": "no_motion_plan", "reason": p.plan.get("failure")}
     return None
 

@@ -70,9 +70,14 @@ def _wants_simulation(state: State) -> bool:
     return _wants_plan(state) and bool(state.options.get("simulate", False))
 
 
-def _feasible_or_unchecked(state: State) -> bool:
+def _plan_applies(state: State) -> bool:
+    """Plan unless the check failed. On the last attempt a tool found ``unreachable`` is planned anyway:
+    the check tries a few (grasp, variant) pairs, the planner's own search more. A tool with no grasp or
+    without the shape the task needs is never planned."""
     out = FeasibilityOut.maybe(state)
-    return _wants_plan(state) and (out is None or out.feasible is not False)
+    if out is None or out.feasible is not False:
+        return _wants_plan(state)
+    return _wants_plan(state) and out.code == "unreachable" and state.attempt >= max_attempts(state)
 
 
 def max_attempts(state: State) -> int:
@@ -103,7 +108,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("segment_parts", "segmenter", "services.segmenter.stages:segment_parts"),
     Stage("fuse", "grounder", "services.grounder.stages:fuse", fanout=_regions),
     Stage("feasibility", "planner", "services.planner.stages:feasibility", when=_wants_plan),
-    Stage("plan", "planner", "services.planner.stages:plan", when=_feasible_or_unchecked),
+    Stage("plan", "planner", "services.planner.stages:plan", when=_plan_applies),
     Stage("simulate", "simulator", "services.simulator.stages:simulate", when=_wants_simulation),
 )
 # A benchmark episode of a method that does not run the stage graph (oracle, random-tool, icp-oneshot):
@@ -146,14 +151,13 @@ LOOP_BACK = "select"
 def next_step(after: str | None, state: State) -> tuple[Stage, int] | None:
     """(stage, attempt) to run after ``after`` of ``state.attempt``; None when the job is done.
 
-    The bounded loop: when this attempt's choice failed (its feasibility check or its motion plan) and
-    fewer than :func:`max_attempts` were made, the next step is ``select`` of the next attempt, which sees
-    every earlier attempt and its reason. A failed last attempt goes on (the result lists every attempt)."""
-    if after in ("feasibility", "plan") and failed_attempt(state) is not None:
-        if state.attempt < max_attempts(state):
-            return BY_NAME[LOOP_BACK], state.attempt + 1
-        if after == "feasibility":  # the last choice cannot be planned: skip the planner
-            after = "plan"
+        The bounded loop: when this attempt's choice failed (its feasibility check or its motion plan) and
+        fewer than :func:`max_attempts` were made, the next step is ``select`` of the next attempt, which sees
+        every earlier attempt and its reason. A failed last attempt goes on to the planner and the result lists
+    every attempt."""
+    looped = after in ("feasibility", "plan") and failed_attempt(state) is not None
+    if looped and state.attempt < max_attempts(state):
+        return BY_NAME[LOOP_BACK], state.attempt + 1
     nxt = next_stage(after, state)
     return None if nxt is None else (nxt, state.attempt)
 

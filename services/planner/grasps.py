@@ -208,8 +208,8 @@ class AntipodalSampler:
                         continue
                     down = float(-approach[2])
                     central = 1.0 - min(1.0, float(np.linalg.norm(c - centre)) / scale)
-                    at_centre = 1.0 - abs(depth - TCP_Z) / 0.01
-                    score = 0.45 * anti + 0.3 * down + 0.15 * central + 0.1 * at_centre
+                    # Off the pads' centre costs a little: grasps at the centre keep their old order.
+                    score = 0.5 * anti + 0.3 * down + 0.2 * central - 5.0 * abs(depth - TCP_Z)
                     grasps.append(
                         Grasp(
                             T,

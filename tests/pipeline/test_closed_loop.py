@@ -51,7 +51,10 @@ def test_every_choice_failing_ends_with_each_attempt_and_its_reason(tmp_path, mo
     codes = {"no_grasp", "no_antipodal_pair", "unreachable", "function_geometry"}
     assert all(a["stage"] == "feasibility" and a["code"] in codes and a["reason"] for a in tried)
     assert any(a["code"] == "function_geometry" and "thick" in a["reason"] for a in tried)
-    assert job["result"]["plan"] is None  # the last choice failed its check: nothing was planned
+    # The last choice failed its check: planned only when it was found unreachable (the planner searches
+    # more pairs than the check); a tool without a grasp or without the shape is never planned.
+    last = tried[-1]
+    assert (job["result"]["plan"] is not None) == (last["code"] == "unreachable")
     # More attempts than tools: the reasoner runs out and the job fails naming every attempt.
     job = run_embedded(_ctx(tmp_path), _request(attempts=10), job_id="all")
     assert job["status"] == "failed"

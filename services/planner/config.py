@@ -76,6 +76,13 @@ class FeasibilitySettings(BaseSettings):
     sweep_min_width: float = Field(0.02, gt=0, description="middle extent of a sweeping part")
     pound_min_thickness: float = Field(0.006, gt=0, description="thinnest extent of a pounding part")
     pour_min_concave: float = Field(
-        0.15, ge=0, le=1, description="share of a pouring part's surface that faces its own inside"
+        0.0,
+        ge=0,
+        le=1,
+        description="share of a pouring part's surface that faces its own inside. Off by default: meshes "
+        "reconstructed from outside (SAM 3D; the scene kit's own bottle and kettle) have no inner walls, so "
+        "a closed container measures 1 %–11 % and a hook 49 %; set it where meshes have inner surfaces",
     )
-    reach_pairs: int = Field(24, ge=1, description="(grasp, key-pose variant) pairs tried for reach")
+    reach_pairs: int = Field(
+        40, ge=1, description="(grasp, key-pose variant) pairs tried for reach (the planner's 40 attempts)"
+    )

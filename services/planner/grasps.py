@@ -165,11 +165,12 @@ class AntipodalSampler:
                 axis = d[i]  # from p1 into the object, towards p2
                 n2 = fn[fid[i]]
                 a1, a2 = float(n1[i] @ -axis), float(n2 @ axis)
-                if a1 < cos_f or a2 < cos_f:
+                fallback = a1 < cos_f or a2 < cos_f
+                if fallback:
                     a1, a2 = float(sn1[i] @ -axis), float(sn2[i] @ axis)
                     if a1 < cos_f or a2 < cos_f:
                         continue
-                candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2)))
+                candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2), fallback))
         if not candidates:
             raise InvalidInputError(
                 "grasp_region",
@@ -183,9 +184,24 @@ class AntipodalSampler:
         centre = points.mean(axis=0)
         scale = max(float(np.linalg.norm(points.max(0) - points.min(0))), 1e-3)
         order = rng.permutation(len(candidates))
+        # First the facet-antipodal pairs held at the pads' centre; only when none of them gives a grasp,
+        # the fallbacks: pairs antipodal by interpolated normals, contact lines nearer the fingertips.
+        grasps = self._collect(candidates, order, manager, table_height, centre, scale, False)
+        if not grasps:
+            grasps = self._collect(candidates, order, manager, table_height, centre, scale, True)
+        grasps.sort(key=lambda g: -g.score)
+        return grasps[: cfg.max_candidates]
+
+    def _collect(
+        self, candidates, order, manager, table_height, centre, scale, fallback: bool
+    ) -> list[Grasp]:
+        cfg = self.cfg
+        depths = cfg.contact_depths if fallback else (TCP_Z,)
         grasps: list[Grasp] = []
         for j in order:
-            a, b, w, anti = candidates[j]
+            a, b, w, anti, needs_fallback = candidates[j]
+            if needs_fallback and not fallback:
+                continue
             c = (a + b) / 2
             closing = (b - a) / np.linalg.norm(b - a)
             helper = np.array([0.0, 0.0, -1.0])
@@ -200,7 +216,7 @@ class AntipodalSampler:
                     continue
                 # The contact line at the pads' centre first, then nearer the fingertips: a part lying
                 # flat on the table is held by the tips, which must stay above the table.
-                for depth in cfg.contact_depths:
+                for depth in depths:
                     T = hand_pose(c, closing, approach, depth)
                     if table_height is not None and self._below_table(T, w, table_height):
                         continue
@@ -222,8 +238,7 @@ class AntipodalSampler:
                     break
             if len(grasps) >= 4 * cfg.max_candidates:
                 break
-        grasps.sort(key=lambda g: -g.score)
-        return grasps[: cfg.max_candidates]
+        return grasps
 
     def _collides(self, manager: CollisionManager, T: np.ndarray, width: float) -> bool:
         for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):

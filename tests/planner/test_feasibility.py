@@ -72,9 +72,11 @@ def test_function_geometry_against_the_task():
     assert function_geometry("cut", blade, s)[0] is None
     why, m = function_geometry("cut", block, s)
     assert "mm thick at its thinnest" in why and m["extents"][0] == pytest.approx(0.03, abs=0.003)
-    assert function_geometry("pour", block, s)[0].startswith("is not hollow")
+    strict = FeasibilitySettings(pour_min_concave=0.15)
+    assert function_geometry("pour", block, s)[0] is None  # off by default (outside-only meshes)
+    assert function_geometry("pour", block, strict)[0].startswith("is not hollow")
     cup = trimesh.creation.annulus(0.03, 0.035, 0.08)  # an open tube: its inner wall faces inwards
-    assert function_geometry("pour", _region(cup), s)[0] is None
+    assert function_geometry("pour", _region(cup), strict)[0] is None
     assert "thin" in function_geometry("pound", blade, s)[0]
     assert function_geometry("sweep", blade, s)[0] is None
 

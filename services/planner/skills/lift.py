@@ -58,19 +58,24 @@ def lift(
     variant: int = 0,
 ) -> KeyPosePlan:
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
-    post-insert: ``insert_distance`` along it; post-lift: ``lift_height`` up."""
+    post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
+    table); post-lift: ``lift_height`` up."""
     tip, u = insertion_vector(tool_fn, grasp, variant)
     c, sv = socket_vector(target_fn, variant)
     R = about(sv, spin(variant)) @ rotation_between(u, sv)
     pre = motion(R, tip, c - s.insert_offset * sv)
-    post = shift(pre, s.insert_distance * sv)
+    dist = s.insert_distance
+    if sv[2] < -0.5:  # entering from above: the tip stops ``table_clearance`` above the table
+        tip_z = float((c - s.insert_offset * sv)[2])
+        dist = min(dist, max(0.0, (tip_z - s.table_clearance) / -sv[2]))
+    post = shift(pre, dist * sv)
     up = shift(post, s.lift_height * UP)
     con = {"insertion_vector": (R @ u).tolist(), "socket_vector": sv.tolist()}
     return KeyPosePlan(
         "lift",
         [
             KeyPose("pre-insert", pre, {**con, "offset": s.insert_offset}),
-            KeyPose("post-insert", post, {**con, "moved": s.insert_distance}),
+            KeyPose("post-insert", post, {**con, "moved": dist}),
             KeyPose("post-lift", up, {**con, "lifted": s.lift_height}),
         ],
         variant,

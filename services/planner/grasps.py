@@ -183,7 +183,12 @@ class AntipodalSampler:
             manager.add_object(f"obstacle{k}", ob)
         centre = points.mean(axis=0)
         scale = max(float(np.linalg.norm(points.max(0) - points.min(0))), 1e-3)
-        order = rng.permutation(len(candidates))
+        # The facet pairs keep the order they always had; the fallback pairs come after them.
+        primary = [c for c in candidates if not c[4]]
+        candidates = primary + [c for c in candidates if c[4]]
+        order = np.concatenate(
+            [rng.permutation(len(primary)), np.arange(len(primary), len(candidates))]
+        ).astype(int)
         # First the facet-antipodal pairs held at the pads' centre; only when none of them gives a grasp,
         # the fallbacks: pairs antipodal by interpolated normals, contact lines nearer the fingertips.
         grasps = self._collect(candidates, order, manager, table_height, centre, scale, False)

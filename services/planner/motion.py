@@ -99,12 +99,13 @@ def tool_under_table(M: np.ndarray, tool_points: np.ndarray, tolerance: float = 
 
 
 class IKScreen:
-    """Collision-aware IK feasibility of one hand pose, cheap enough to run before every RRT attempt: CLIK
-    from the start configuration, then from random ones, stopping at the first solution within the joint
+    """Collision-aware IK feasibility of one hand pose, cheap enough for the closed loop's feasibility check
+    (``services.planner.feasibility``) to try many (grasp, variant) pairs: CLIK from the start
+    configuration, then from random ones, stopping at the first solution within the joint
     limits whose arm is clear of the table, the target and the obstacles (the tool is left out: it moves
     with the hand). ``screen(T_world_ee)`` → None, or why no solution was found."""
 
-    def __init__(self, planner, start_q: np.ndarray, seed: int = 0, tries: int = 10) -> None:
+    def __init__(self, planner, start_q: np.ndarray, seed: int = 0, tries: int = 20) -> None:
         self.pl, self.q0, self.tries = planner, np.asarray(start_q, dtype=np.float64), tries
         self.rng = np.random.default_rng(seed)
         self.idx = planner.link_name_2_idx[planner.move_group]
@@ -207,36 +208,19 @@ class PandaPlanner:
         failures: list[dict] = []
         attempt = 0
         tool_pts = np.asarray(tool.vertices, dtype=np.float64)
-        screen = IKScreen(self._world(None, target, obstacles, point_cloud, table), q, cfg.seed)
-        # Pairs whose hand poses all pass the IK screen are planned first; those it rejects are planned
-        # afterwards, while time and attempts remain (the screen tries fewer IK seeds than the planner).
-        deferred: list[int] = []
-        k_next = first
-        while attempt < cfg.max_attempts and time.perf_counter() - t0 < cfg.timeout:
-            screened = k_next < first + cfg.max_attempts
-            if screened:
-                k, k_next = k_next, k_next + 1
-            elif deferred:
-                k = deferred.pop(0)
-            else:
+        for k in range(first, first + cfg.max_attempts):
+            if time.perf_counter() - t0 >= cfg.timeout:
                 break
             grasp, variant = grasps[k % len(grasps)], k  # resample grasp and key poses together
+            attempt += 1
             motions = key_poses(variant)
             ee = [(n, M @ grasp.T_world_ee) for n, M in motions]
             reasons = [(n, reach_problem(T)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
             reasons += [(n, tool_under_table(M, tool_pts)) for n, M in motions]
             bad = [(n, r) for n, r in reasons if r]
             if bad:
-                attempt += 1
                 failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
                 continue
-            if screened:  # every hand pose needs a collision-free IK solution before RRT is tried first
-                miss = next(((n, r) for n, T in [("grasp", grasp.T_world_ee), *ee] if (r := screen(T))), None)
-                if miss is not None:
-                    deferred.append(k)
-                    failures.append({"attempt": attempt + 1, "step": miss[0], "reason": miss[1]})
-                    continue
-            attempt += 1
             import mplib
 
             mplib.set_global_seed(cfg.seed + attempt)

@@ -332,3 +332,14 @@ def previous_attempts(state: State) -> list[tuple[State, dict[str, Any]]]:
         if why is not None and st.has("select"):
             out.append((st, why))
     return out
+
+
+def earlier_output(state: State, stage: str, item: str, match: dict[str, Any]) -> dict[str, Any] | None:
+    """The latest earlier attempt's stored output of ``stage``/``item`` whose fields equal ``match`` (e.g.
+    the same object reconstructed from the same observation), or None: a re-selection that keeps the
+    target (or the tool) reuses its mesh and views instead of rebuilding them."""
+    for outputs in reversed(state.previous()):
+        out = outputs.get(f"{stage}/{item}")
+        if isinstance(out, dict) and all(out.get(k) == v for k, v in match.items()):
+            return out
+    return None

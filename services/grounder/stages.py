@@ -19,6 +19,10 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
     registration is reported and not applied), then ``options.n_views`` views around the mesh: rgb, depth,
     triangle ids and barycentrics (an ``.npz`` artifact), poses T_camera_view and their intrinsics."""
     rec = ReconstructOut.items(state)[item]
+    for outputs in reversed(state.previous()):  # the closed loop kept this object and its mesh
+        same = outputs.get(f"reconstruct/{item}", {}).get("mesh") == rec.mesh
+        if same and f"register/{item}" in outputs:
+            return outputs[f"register/{item}"]
     obs = load_observation(ctx.artifacts, state)
     mask, pm = obs.mask(rec.object), obs.points
     m = ctx.artifacts.get_arrays(rec.mesh)

@@ -5,7 +5,7 @@ settings name."""
 from __future__ import annotations
 
 from services.common.observation import load_observation
-from services.common.stage_io import ReconstructOut, SelectOut, State
+from services.common.stage_io import ReconstructOut, SelectOut, State, earlier_output
 from services.reconstructor.backends.base import ReconstructorBackend
 from services.reconstructor.config import ReconstructorSettings
 
@@ -38,6 +38,8 @@ def capabilities() -> dict[str, bool]:
 def reconstruct(ctx, state: State, item: str | None) -> dict:
     """``item`` = "tool" | "target" → mesh artifact (vertices (V, 3) m camera frame, faces (F, 3))."""
     name = getattr(SelectOut.of(state).selection, item)
+    if (same := earlier_output(state, "reconstruct", item, {"object": name})) is not None:
+        return same  # the closed loop re-selected: this object's mesh is already built
     obs = load_observation(ctx.artifacts, state)
     cfg = ReconstructorSettings()
     recon = _backend(ctx, cfg, state.options.get("reconstructor") or cfg.backend).for_observation(obs)

@@ -80,6 +80,11 @@ def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     first = store.outputs("j")["select"]
     second = store.outputs("j")["select@2"]
     assert first["selection"]["tool"] == "knife" and second["selection"]["tool"] != "knife"
+    # The target stayed: attempt 2 reused its mesh and views; the new tool got its own.
+    outs = store.outputs("j")
+    assert outs["reconstruct@2/target"] == outs["reconstruct/target"]
+    assert outs["register@2/target"] == outs["register/target"]
+    assert outs["reconstruct@2/tool"]["mesh"] != outs["reconstruct/tool"]["mesh"]
     # Attempt 2's select and attempt 1's feasibility arrive again: stored outputs, no stage re-runs.
     assert run_stage(ctx, store, "j", "select", attempt=2) == second
     assert run_stage(ctx, store, "j", "select", attempt=1) == first

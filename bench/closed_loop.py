@@ -15,6 +15,7 @@ costs and what it does not recover, and why.
 from __future__ import annotations
 
 import argparse
+import shutil
 import tempfile
 import time
 from collections import Counter
@@ -28,7 +29,17 @@ from services.common.vocab import PLANNED_TASKS
 from services.pipeline.runner import context_for, run_embedded
 
 
-def run_job(ctx, task: str, seed: int, attempts: int, reconstructor: str, timeout: float) -> dict:
+def run_job(root: Path, task: str, seed: int, attempts: int, reconstructor: str, timeout: float) -> dict:
+    """One embedded job in its own artifact folder, removed afterwards (a job leaves ~100 MB)."""
+    folder = Path(tempfile.mkdtemp(prefix="job-", dir=root))
+    try:
+        ctx = context_for(Settings(broker_url=None, artifacts_dir=folder))
+        return _run_job(ctx, task, seed, attempts, reconstructor, timeout)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _run_job(ctx, task: str, seed: int, attempts: int, reconstructor: str, timeout: float) -> dict:
     req = GroundRequest(
         scene={"task": task, "seed": seed},
         options={
@@ -43,7 +54,13 @@ def run_job(ctx, task: str, seed: int, attempts: int, reconstructor: str, timeou
     job = run_embedded(ctx, req.record(), job_id=f"{task}-{seed}-{attempts}")
     dt = time.perf_counter() - t
     if job["status"] != "succeeded":
-        return {"ok": False, "time": dt, "attempts": 0, "why": f"job failed: {job['error']}"[:160], "tools": []}
+        return {
+            "ok": False,
+            "time": dt,
+            "attempts": 0,
+            "why": f"job failed: {job['error']}"[:160],
+            "tools": [],
+        }
     r = job["result"]
     sel, plan = r["selection"], r["plan"] or {}
     acceptable = set(r["answer_key"]["acceptable_tools"])
@@ -76,13 +93,12 @@ def main() -> None:
     args = ap.parse_args()
     n = args.scenes or (10 if args.quick else 100)
     tmp = Path(tempfile.mkdtemp(prefix="grow2-closed-loop-"))
-    ctx = context_for(Settings(broker_url=None, artifacts_dir=tmp / "artifacts"))
     rows = []
     t_all = time.perf_counter()
     for i in range(n):
         task, seed = PLANNED_TASKS[i % len(PLANNED_TASKS)], 3000 + i
-        o = run_job(ctx, task, seed, 1, args.reconstructor, args.timeout)
-        c = run_job(ctx, task, seed, args.attempts, args.reconstructor, args.timeout)
+        o = run_job(tmp, task, seed, 1, args.reconstructor, args.timeout)
+        c = run_job(tmp, task, seed, args.attempts, args.reconstructor, args.timeout)
         rows.append({"task": task, "seed": seed, "open": o, "closed": c})
         print(
             f"{i:3d} {task:6s} open {'ok  ' if o['ok'] else 'FAIL'} {o['time']:5.1f} s | closed "
@@ -121,6 +137,7 @@ def main() -> None:
     lost = [x for x in rows if x["open"]["ok"] and not x["closed"]["ok"]]
     print(f"open-loop successes lost by the loop: {len(lost)}")
     print(f"total {time.perf_counter() - t_all:.0f} s")
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

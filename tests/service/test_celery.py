@@ -146,3 +146,23 @@ def test_worker_killed_mid_job_then_replaced(service_env, workers):
     assert len(ends) == len(set(ends)), "a stage output was stored twice"
     assert {("register", "tool"), ("register", "target"), ("fuse", "tool_grasp")} <= set(ends)
     assert sum(e["type"] == "job" and e.get("status") == "succeeded" for e in evs) == 1
+
+
+def test_the_closed_loop_through_workers(service_env, workers):
+    """A choice that fails its check goes back to the reasoner worker as attempt 2 (tasks carry their
+    attempt), and the job ends as the embedded one does."""
+    workers.start("reasoner,segmenter,simulator", "a")
+    workers.start("reconstructor,grounder,planner", "b")
+    workers.wait_ready(QUEUES)
+    client = gateway_for(service_env)
+    body = {"scene": {"task": "cut", "seed": 3001}, "options": {"reconstructor": "oracle", "attempts": 3}}
+    r = client.post("/v1/jobs", json=body)
+    job = _wait(client, r.json()["id"], 300)
+    assert job["status"] == "succeeded", job["error"]
+    res = job["result"]
+    tried = [(a["tool"], a["outcome"]) for a in res["selection"]["attempts"]]
+    assert len(tried) >= 2 and tried[0] == ("knife", "failed") and tried[-1][1] == "planned"
+    assert "select@2" in res["timings"] and "feasibility@2" in res["timings"]
+    ctx = context_for(Settings(broker_url=None, artifacts_dir=service_env["GROW2_ARTIFACTS_DIR"]))
+    emb = run_embedded(ctx, GroundRequest(**body).record())["result"]
+    assert [(a["tool"], a["outcome"]) for a in emb["selection"]["attempts"]] == tried

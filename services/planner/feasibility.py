@@ -98,7 +98,7 @@ def check_feasibility(
 ) -> Verdict:
     """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
     ``grasp_part``, ``function_part`` (for the sentences)."""
-    from services.planner.motion import IKScreen, PandaPlanner, reach_problem, tool_under_table
+    from services.planner.motion import TABLE, IKScreen, PandaPlanner, reach_problem, tool_under_table
 
     s = settings or FeasibilitySettings()
     ks = key_settings or KeyPoseSettings()
@@ -133,7 +133,7 @@ def check_feasibility(
             checks,
         )
     planner = PandaPlanner()
-    screen = IKScreen(planner._world(None, target, [], point_cloud, ((-0.25, 1.05), (-0.65, 0.65))), start_q)
+    screen = IKScreen(planner.world(None, target, [], point_cloud, TABLE), start_q)
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     why: Counter = Counter()
     reached = None

@@ -27,6 +27,7 @@ from services.planner.grasps import Grasp
 
 PANDA_REACH = 0.855 + 0.105  # m, shoulder to grasp point, fully stretched
 SHOULDER = np.array([0.0, 0.0, 0.333])
+TABLE = ((-0.25, 1.05), (-0.65, 0.65))  # m, the table top's (x, y) extent in the base frame
 
 
 @dataclass
@@ -141,7 +142,7 @@ class PandaPlanner:
         except ImportError as exc:  # pragma: no cover
             raise ImportError("motion planning needs mplib: pip install 'grow2[planner]'") from exc
 
-    def _world(
+    def world(
         self,
         tool: trimesh.Trimesh | None,
         target: trimesh.Trimesh,
@@ -149,6 +150,8 @@ class PandaPlanner:
         point_cloud: np.ndarray | None,
         table: tuple[tuple[float, float], tuple[float, float]],
     ):
+        """An mplib planner whose world holds the table (a box under z = 0), the tool (None: left out),
+        the target, the obstacles and the point cloud (1 cm voxels); the base may touch the table."""
         import mplib
         import mplib.collision_detection.fcl as fcl
         from mplib import Pose
@@ -185,7 +188,7 @@ class PandaPlanner:
         key_poses: Callable[[int], list[tuple[str, np.ndarray]]],
         obstacles: Sequence[trimesh.Trimesh] = (),
         point_cloud: np.ndarray | None = None,
-        table: tuple[tuple[float, float], tuple[float, float]] = ((-0.25, 1.05), (-0.65, 0.65)),
+        table: tuple[tuple[float, float], tuple[float, float]] = TABLE,
         validator: Callable[[Trajectory, Grasp], str | None] | None = None,
         first: int = 0,
     ) -> MotionResult:
@@ -238,7 +241,7 @@ class PandaPlanner:
         cfg = self.cfg
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
-        pl = self._world(tool, target, obstacles, point_cloud, table)
+        pl = self.world(tool, target, obstacles, point_cloud, table)
         art = pl.robot.get_name()
         acm = pl.planning_world.get_allowed_collision_matrix()
         pieces: list[tuple[str, np.ndarray]] = []

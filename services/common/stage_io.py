@@ -43,8 +43,13 @@ class State:
 
     def previous(self) -> list[dict[str, Any]]:
         """Every earlier attempt's view (attempt 1 first)."""
+        return [st.outputs for st in self.attempt_states()[:-1]]
+
+    def attempt_states(self) -> list[State]:
+        """The state of every attempt up to this one (attempt 1 first; the last is ``self``)."""
         raw = self.raw if self.raw is not None else self.outputs
-        return [view(raw, k) for k in range(1, self.attempt)]
+        earlier = [State(self.job_id, self.request, view(raw, k), k, raw) for k in range(1, self.attempt)]
+        return [*earlier, self]
 
     def out(self, stage: str) -> Any:
         """Raw stored output of a single stage (KeyError if it has not run)."""
@@ -326,8 +331,7 @@ def attempt_failure(state: State) -> dict[str, Any] | None:
 def previous_attempts(state: State) -> list[tuple[State, dict[str, Any]]]:
     """Earlier attempts that failed: (their state, :func:`attempt_failure`), attempt 1 first."""
     out = []
-    for k, outputs in enumerate(state.previous(), start=1):
-        st = State(state.job_id, state.request, outputs, k, state.raw)
+    for st in state.attempt_states()[:-1]:
         why = attempt_failure(st)
         if why is not None and st.has("select"):
             out.append((st, why))

@@ -90,11 +90,6 @@ def max_attempts(state: State) -> int:
     return max(1, int(n))
 
 
-def failed_attempt(state: State) -> dict | None:
-    """Why this attempt's choice failed (see ``stage_io.attempt_failure``), or None."""
-    return attempt_failure(state)
-
-
 STAGES: tuple[Stage, ...] = (
     Stage("observe", "simulator", "services.simulator.stages:observe", when=lambda s: "scene" in s.request),
     Stage("enumerate", "reasoner", "services.reasoner.stages:enumerate_objects"),
@@ -151,42 +146,42 @@ LOOP_BACK = "select"
 def next_step(after: str | None, state: State) -> tuple[Stage, int] | None:
     """(stage, attempt) to run after ``after`` of ``state.attempt``; None when the job is done.
 
-        The bounded loop: when this attempt's choice failed (its feasibility check or its motion plan) and
-        fewer than :func:`max_attempts` were made, the next step is ``select`` of the next attempt, which sees
-        every earlier attempt and its reason. A failed last attempt goes on to the planner and the result lists
-    every attempt."""
-    looped = after in ("feasibility", "plan") and failed_attempt(state) is not None
+    The bounded loop: when this attempt's choice failed (its feasibility check or its motion plan) and fewer
+    than :func:`max_attempts` were made, the next step is ``select`` of the next attempt, which sees every
+    earlier attempt and its reason. A failed last attempt goes on (see ``_plan_applies``) and the result
+    lists every attempt."""
+    looped = after in ("feasibility", "plan") and attempt_failure(state) is not None
     if looped and state.attempt < max_attempts(state):
         return BY_NAME[LOOP_BACK], state.attempt + 1
     nxt = next_stage(after, state)
     return None if nxt is None else (nxt, state.attempt)
 
 
+def _outcome(st: State) -> str:
+    """How one attempt ended: failed, planned, checked (feasible, not planned) or chosen (nothing to check)."""
+    if attempt_failure(st) is not None:
+        return "failed"
+    plan = PlanOut.maybe(st)
+    if plan is not None and (plan.plan or {}).get("success"):
+        return "planned"
+    f = FeasibilityOut.maybe(st)
+    return "checked" if f is not None and f.feasible else "chosen"
+
+
 def attempts(state: State) -> list[dict]:
     """Every attempt up to ``state``'s: its choice, how it ended and why (``result.selection.attempts``)."""
     out = []
-    for k, outputs in enumerate([*state.previous(), state.outputs], start=1):
-        st = State(state.job_id, state.request, outputs, k, state.raw)
-        sel = outputs.get("select", {}).get("selection")
+    for st in state.attempt_states():
+        sel = st.outputs.get("select", {}).get("selection")
         if sel is None:
             continue
-        failed = failed_attempt(st)
-        f = FeasibilityOut.maybe(st)
+        failed, f = attempt_failure(st), FeasibilityOut.maybe(st)
         out.append(
             {
-                "attempt": k,
-                "tool": sel.get("tool"),
-                "grasp_part": sel.get("grasp_part"),
-                "function_part": sel.get("function_part"),
-                "target": sel.get("target"),
-                "outcome": "failed"
-                if failed
-                else "planned"
-                if PlanOut.maybe(st) is not None and (PlanOut.of(st).plan or {}).get("success")
-                else "checked"
-                if f is not None and f.feasible
-                else "chosen",
-                **({} if failed is None else failed),
+                "attempt": st.attempt,
+                **{k: sel.get(k) for k in ("tool", "grasp_part", "function_part", "target")},
+                "outcome": _outcome(st),
+                **(failed or {}),
                 **({} if f is None else {"checks": f.checks}),
             }
         )

@@ -20,12 +20,11 @@ import threading
 import time
 
 from services.common.jobs import FINAL
-from services.common.stage_io import State
+from services.common.stage_io import State, attempt_failure
 from services.pipeline.graph import (
     ALL_ITEMS,
     BY_NAME,
     LOOP_BACK,
-    failed_attempt,
     max_attempts,
     stages_for,
 )
@@ -54,7 +53,7 @@ def pending(state: State) -> list[tuple[str, str, str | None]]:
 def pending_attempt(state: State) -> tuple[int, list[tuple[str, str, str | None]]]:
     """(attempt, tasks) a job waits for: the next attempt's ``select`` when its latest attempt failed and
     the loop goes round, else the latest attempt's pending tasks."""
-    if failed_attempt(state) is not None and state.attempt < max_attempts(state):
+    if attempt_failure(state) is not None and state.attempt < max_attempts(state):
         return state.attempt + 1, [(LOOP_BACK, BY_NAME[LOOP_BACK].queue, None)]
     return state.attempt, pending(state)
 

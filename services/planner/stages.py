@@ -31,6 +31,12 @@ class _Inputs:
     cloud: np.ndarray
     names: dict
 
+    def geometry(self) -> tuple:
+        """(task, tool, target, grasp region, tool function region, target function region): the leading
+        arguments of ``check_feasibility`` and ``plan_tool_use``."""
+        r = self.regions
+        return self.task, self.tool, self.target, r["tool_grasp"], r["tool_function"], r["target_function"]
+
 
 def _inputs(ctx, state: State) -> _Inputs | str:
     """World-frame meshes, regions and the other objects' points, or why there is nothing to plan."""
@@ -68,23 +74,13 @@ def _inputs(ctx, state: State) -> _Inputs | str:
 
 def feasibility(ctx, state: State, item: str | None) -> dict:
     """The closed loop's check of the chosen tool (grasp, reach, function-part geometry) before planning;
-    ``feasible`` None (with a warning) when there is nothing to check against."""
+    ``feasible`` None (the reason says why) when there is nothing to check against."""
     from services.planner.feasibility import check_feasibility
 
     inp = _inputs(ctx, state)
     if isinstance(inp, str):
         return FeasibilityOut(feasible=None, reason=f"not checked: {inp}").dump()
-    r = inp.regions
-    v = check_feasibility(
-        inp.task,
-        inp.tool,
-        inp.target,
-        r["tool_grasp"],
-        r["tool_function"],
-        r["target_function"],
-        inp.names,
-        point_cloud=inp.cloud,
-    )
+    v = check_feasibility(*inp.geometry(), inp.names, point_cloud=inp.cloud)
     return FeasibilityOut(feasible=v.feasible, code=v.code, reason=v.reason, checks=v.checks).dump()
 
 
@@ -103,14 +99,8 @@ def plan(ctx, state: State, item: str | None) -> dict:
     if isinstance(inp, str):
         return PlanOut(plan=None, warnings=[f"no motion plan: {inp}"]).dump()
     timeout = float(state.options.get("plan_timeout", 20.0))
-    r = inp.regions
     out = plan_tool_use(
-        inp.task,
-        inp.tool,
-        inp.target,
-        r["tool_grasp"],
-        r["tool_function"],
-        r["target_function"],
+        *inp.geometry(),
         motion=MotionSettings(timeout=timeout),
         point_cloud=inp.cloud,
         first_attempt=_reachable_pair(state),

@@ -281,6 +281,7 @@ class FeasibilityOut(StageOut):
     code: str | None = None
     reason: str | None = None
     checks: dict[str, Any] = {}
+    grasps: str | None = Field(None, description="artifact: the ranked grasps sampled (planner reuses)")
     warnings: list[str] = []
 
 

@@ -29,12 +29,14 @@ from services.planner.skills import RegionGeometry, key_poses
 
 @dataclass
 class Verdict:
-    """``feasible``; on failure ``code`` and ``reason``; ``checks``: what each check measured."""
+    """``feasible``; on failure ``code`` and ``reason``; ``checks``: what each check measured; ``grasps``:
+    the ranked grasps sampled (the planner reuses them)."""
 
     feasible: bool
     code: str | None = None
     reason: str | None = None
     checks: dict = field(default_factory=dict)
+    grasps: list = field(default_factory=list)
 
 
 def _mm(x: float) -> str:
@@ -142,7 +144,7 @@ def check_feasibility(
         try:
             plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts)
         except InvalidInputError as exc:
-            return Verdict(False, "function_geometry", f"no key poses: {exc}", checks)
+            return Verdict(False, "function_geometry", f"no key poses: {exc}", checks, grasps)
         poses = [("grasp", g.T_world_ee), *[(kp.name, kp.M @ g.T_world_ee) for kp in plan.poses]]
         under = [(kp.name, r) for kp in plan.poses if (r := tool_under_table(kp.M, tool_pts))]
         bad = (
@@ -166,9 +168,10 @@ def check_feasibility(
             "unreachable",
             f"no grasp of the {tool_name}'s {gp} lets the Panda reach the {pose} pose: {r}",
             checks,
+            grasps,
         )
     problem, measures = function_geometry(task, tool_fn, s)
     checks["function_geometry"] = measures
     if problem is not None:
-        return Verdict(False, "function_geometry", f"the {tool_name}'s {fp} {problem}", checks)
-    return Verdict(True, checks=checks)
+        return Verdict(False, "function_geometry", f"the {tool_name}'s {fp} {problem}", checks, grasps)
+    return Verdict(True, checks=checks, grasps=grasps)

@@ -53,6 +53,34 @@ class Grasp:
         return self.T_world_ee[:3, :3] @ [0.0, 0.0, depth] + self.T_world_ee[:3, 3]
 
 
+def grasps_to_arrays(grasps: list[Grasp]) -> dict[str, np.ndarray]:
+    """Ranked grasps as arrays for the artifact store: ``T_world_ee`` (N, 4, 4), ``width`` (N,), ``contacts``
+    (N, 2, 3), ``score`` (N,) and one (N,) array per float detail (``detail_<name>``)."""
+    keys = sorted({k for g in grasps for k in g.details})
+    return {
+        "T_world_ee": np.array([g.T_world_ee for g in grasps]).reshape(-1, 4, 4),
+        "width": np.array([g.width for g in grasps], dtype=np.float64),
+        "contacts": np.array([g.contacts for g in grasps]).reshape(-1, 2, 3),
+        "score": np.array([g.score for g in grasps], dtype=np.float64),
+        **{f"detail_{k}": np.array([g.details.get(k, np.nan) for g in grasps]) for k in keys},
+    }
+
+
+def grasps_from_arrays(a: dict[str, np.ndarray]) -> list[Grasp]:
+    """The inverse of :func:`grasps_to_arrays` (same order, same values)."""
+    keys = [k for k in a if k.startswith("detail_")]
+    return [
+        Grasp(
+            np.asarray(a["T_world_ee"][i]),
+            float(a["width"][i]),
+            np.asarray(a["contacts"][i]),
+            float(a["score"][i]),
+            {k[7:]: float(a[k][i]) for k in keys if np.isfinite(a[k][i])},
+        )
+        for i in range(len(a["width"]))
+    ]
+
+
 class GraspSampler(Protocol):
     """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles) → ranked grasps``."""
 

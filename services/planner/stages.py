@@ -76,19 +76,28 @@ def feasibility(ctx, state: State, item: str | None) -> dict:
     """The closed loop's check of the chosen tool (grasp, reach, function-part geometry) before planning;
     ``feasible`` None (the reason says why) when there is nothing to check against."""
     from services.planner.feasibility import check_feasibility
+    from services.planner.grasps import grasps_to_arrays
 
     inp = _inputs(ctx, state)
     if isinstance(inp, str):
         return FeasibilityOut(feasible=None, reason=f"not checked: {inp}").dump()
     v = check_feasibility(*inp.geometry(), inp.names, point_cloud=inp.cloud)
-    return FeasibilityOut(feasible=v.feasible, code=v.code, reason=v.reason, checks=v.checks).dump()
+    stored = ctx.artifacts.put_arrays(**grasps_to_arrays(v.grasps)) if v.grasps else None
+    return FeasibilityOut(
+        feasible=v.feasible, code=v.code, reason=v.reason, checks=v.checks, grasps=stored
+    ).dump()
 
 
-def _reachable_pair(state: State) -> int:
-    """The attempt index of the (grasp, variant) pair the feasibility check found reachable (0: none)."""
+def _from_check(ctx, state: State) -> tuple[int, list | None]:
+    """What the feasibility check leaves the planner: the attempt index of the (grasp, variant) pair it found
+    reachable (0: none) and the grasps it sampled on the same inputs (None: sample again)."""
+    from services.planner.grasps import grasps_from_arrays
+
     f = FeasibilityOut.maybe(state)
-    reach = (f.checks.get("reach") or {}) if f is not None else {}
-    return int(reach.get("variant", 0))
+    if f is None:
+        return 0, None
+    first = int((f.checks.get("reach") or {}).get("variant", 0))
+    return first, grasps_from_arrays(ctx.artifacts.get_arrays(f.grasps)) if f.grasps else None
 
 
 def plan(ctx, state: State, item: str | None) -> dict:
@@ -99,11 +108,13 @@ def plan(ctx, state: State, item: str | None) -> dict:
     if isinstance(inp, str):
         return PlanOut(plan=None, warnings=[f"no motion plan: {inp}"]).dump()
     timeout = float(state.options.get("plan_timeout", 20.0))
+    first, grasps = _from_check(ctx, state)
     out = plan_tool_use(
         *inp.geometry(),
         motion=MotionSettings(timeout=timeout),
         point_cloud=inp.cloud,
-        first_attempt=_reachable_pair(state),
+        first_attempt=first,
+        grasps=grasps,
     )
     warnings = [] if out.success else [f"planning failed: {out.failure}"]
     return PlanOut(plan=out.to_dict(), warnings=warnings).dump()

@@ -70,17 +70,20 @@ def plan_tool_use(
     with_motion: bool = True,
     point_cloud: np.ndarray | None = None,
     first_attempt: int = 0,
+    grasps: list[Grasp] | None = None,
 ) -> PlanOutput:
     """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target.
-    ``first_attempt``: the (grasp, key-pose variant) pair to try first (see ``PandaPlanner.plan``)."""
+    ``first_attempt``: the (grasp, key-pose variant) pair to try first (see ``PandaPlanner.plan``);
+    ``grasps``: ranked grasps already sampled on these inputs (the feasibility check's), else sampled here."""
     s = settings or KeyPoseSettings()
     obstacles = obstacles or []
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     t0 = time.perf_counter()
     plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts)
     t1 = time.perf_counter()
-    sampler = sampler or AntipodalSampler()
-    grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target, *obstacles])
+    if grasps is None:
+        sampler = sampler or AntipodalSampler()
+        grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target, *obstacles])
     t2 = time.perf_counter()
     timings = {"key_poses": t1 - t0, "grasps": t2 - t1}
     if not grasps:

@@ -93,3 +93,15 @@ def test_a_stick_within_reach_is_feasible_for_pound():
     v = _check(stick, "pound", tool="stick")
     assert v.feasible, v.reason
     assert v.checks["reach"]["pairs_tried"] >= 1 and "variant" in v.checks["reach"]
+
+
+def test_the_checks_grasps_round_trip_through_arrays_for_the_planner():
+    from services.planner.grasps import grasps_from_arrays, grasps_to_arrays
+
+    stick = _on_table(trimesh.creation.box([0.25, 0.025, 0.025]), (0.40, 0.10))
+    v = _check(stick, "pound", tool="stick")
+    back = grasps_from_arrays(grasps_to_arrays(v.grasps))
+    assert len(back) == len(v.grasps) > 0
+    for a, b in zip(v.grasps, back, strict=True):
+        np.testing.assert_array_equal(a.T_world_ee, b.T_world_ee)
+        assert (a.width, a.score, a.details) == (b.width, b.score, b.details)

@@ -115,6 +115,13 @@ OBJECT_PRIORS: dict[str, dict[str, float]] = {
 PART_LEXICON: dict[str, list[str]] = {
     "hammer": ["handle", "head"],
     "knife": ["handle", "blade"],
+    "cleaver": ["handle", "blade"],
+    "trowel": ["handle", "blade"],
+    "mallet": ["handle", "head"],
+    "ladle": ["handle", "bowl"],
+    "dustpan": ["handle", "tray", "lip"],
+    "teapot": ["handle", "spout", "lid", "belly"],
+    "brick": [],
     "spatula": ["handle", "blade"],
     "spoon": ["handle", "bowl"],
     "fork": ["handle", "tines"],

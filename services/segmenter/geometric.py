@@ -61,14 +61,14 @@ def _frame(points: np.ndarray, weights: np.ndarray, up: np.ndarray | None) -> np
     c = np.average(points, axis=0, weights=weights)
     d = points - c
     cov = (d * weights[:, None]).T @ d / weights.sum()
-    w, vec = np.linalg.eigh(cov)
+    _, vec = np.linalg.eigh(cov)
     if up is None or not np.isfinite(up).all() or np.linalg.norm(up) < 1e-9:
         z = vec[:, 0]
     else:
         z = np.asarray(up, float) / np.linalg.norm(up)
     p = np.eye(3) - np.outer(z, z)
     cov_h = p @ cov @ p
-    wh, vh = np.linalg.eigh(cov_h)
+    _, vh = np.linalg.eigh(cov_h)
     x = vh[:, 2]
     y = np.cross(z, x)
     return np.stack([x, y, z])

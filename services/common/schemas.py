@@ -7,9 +7,9 @@ with a run of background: ``{"size": [H, W], "counts": [...]}``.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from services.common.camera import Intrinsics
 from services.common.vocab import JobStatus, TaskType
@@ -36,6 +36,62 @@ class SceneRef(BaseModel):
         return self
 
 
+class RLEIn(BaseModel):
+    """A mask as row-major run lengths starting with a run of background (as masks in the result)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    size: list[int] = Field(..., min_length=2, max_length=2, description="[H, W] pixels")
+    counts: list[int] = Field(..., min_length=1, max_length=2**22)
+
+
+class ObjectIn(BaseModel):
+    """One object of the observation, from the client's own detector: its name (what the reasoner reasons
+    about, e.g. "hammer"), its mask in the colour image and, optionally, its part names."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(..., min_length=1, max_length=64, description="e.g. 'hammer', 'peg'")
+    mask: str | RLEIn = Field(
+        ..., description="base64 PNG (non-zero = object) of the image's size, or run lengths as in the result"
+    )
+    parts: list[str] | None = Field(
+        None, max_length=16, description="part names (default: the reasoner lists them)"
+    )
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        v = " ".join(v.split()).lower()
+        if not v:
+            raise ValueError("name is empty")
+        return v
+
+    @field_validator("parts")
+    @classmethod
+    def _parts(cls, v: list[str] | None) -> list[str] | None:
+        if v is None:
+            return v
+        out = [" ".join(p.split()).lower() for p in v]
+        if any(not p or len(p) > 48 for p in out):
+            raise ValueError("each part name is 1–48 characters")
+        if len(set(out)) != len(out):
+            raise ValueError("part names repeat")
+        return out
+
+
+def _unique_names(objects: list[ObjectIn]) -> list[ObjectIn]:
+    names = [o.name for o in objects]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"object names repeat: {', '.join(twice)}")
+    return objects
+
+
+# The multipart form's ``objects`` field (the same list as ``observation.objects``).
+ObjectsField = Annotated[list[ObjectIn], Field(min_length=2, max_length=32), AfterValidator(_unique_names)]
+
+
 class ObservationIn(BaseModel):
     """One RGB-D observation with base64 images: ``rgb`` PNG/JPEG; ``depth`` a 16-bit PNG in millimetres or
     a ``.npy`` float array in metres (0 or NaN = missing); ``T_world_camera`` optional (needed for world-frame
@@ -47,6 +103,18 @@ class ObservationIn(BaseModel):
     depth: str = Field(..., min_length=1, description="base64 16-bit PNG (mm) or .npy (m)")
     intrinsics: Intrinsics
     T_world_camera: list[list[float]] | None = None
+    objects: list[ObjectIn] | None = Field(
+        None,
+        min_length=2,
+        max_length=32,
+        description="the objects with their masks, from your own detector: then no VLM or SAM3 is needed to "
+        "name and segment them (at least a tool and a target; names unique)",
+    )
+
+    @field_validator("objects")
+    @classmethod
+    def _unique(cls, v: list[ObjectIn] | None) -> list[ObjectIn] | None:
+        return v if v is None else _unique_names(v)
 
 
 class GroundOptions(BaseModel):

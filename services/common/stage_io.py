@@ -115,13 +115,24 @@ class Loose(BaseModel):
 
 
 # ------------------------------------------------------------------------------------------------ observe
+class GivenObjects(Loose):
+    """The client's own objects (``observation.objects``): ``names`` in order, ``masks`` .npz (N, H, W) bool
+    in that order, ``parts`` by name where the client listed them."""
+
+    names: list[str]
+    masks: str
+    parts: dict[str, list[str]] = {}
+
+
 class ObservationRecord(Loose):
-    """The observation: ``arrays`` (.npz: rgb (H, W, 3) uint8, depth (H, W) float32 m), ``rgb_png``."""
+    """The observation: ``arrays`` (.npz: rgb (H, W, 3) uint8, depth (H, W) float32 m), ``rgb_png``, and
+    the client's ``objects`` when it sent them."""
 
     arrays: str
     rgb_png: str
     intrinsics: dict[str, Any]
     T_world_camera: list[list[float]] | None = None
+    objects: GivenObjects | None = None
 
 
 class TruthObject(Loose):
@@ -219,6 +230,7 @@ class SegmentPartsOut(StageOut):
     backend: str
     fallback: FallbackCounts
     warnings: list[str] = []
+    notes: dict[str, str] = Field({}, description="geometric part segmenter: how each object was read")
 
 
 # ------------------------------------------------------------------------------------------ reconstructor

@@ -98,6 +98,58 @@ def _check_npy_header(data: bytes, max_pixels: int) -> None:
         raise InvalidInputError("depth", f".npy data is truncated ({len(data) - f.tell()} of {need} bytes)")
 
 
+def decode_mask(field: str, mask, shape: tuple[int, int], max_pixels: int) -> np.ndarray:
+    """An object's mask (base64 PNG, non-zero = object, or run lengths ``{"size", "counts"}``) → (H, W) bool
+    of the colour image's ``shape``."""
+    h, w = shape
+    if isinstance(mask, str):
+        im = _open(field, b64(field, mask), max_pixels)
+        try:
+            arr = np.asarray(im)
+        except OSError:
+            raise InvalidInputError(field, "image data is truncated or corrupt") from None
+        arr = arr.reshape(arr.shape[0], arr.shape[1], -1)
+        if im.mode in ("LA", "RGBA", "PA"):
+            arr = arr[..., :-1]  # the colour channels: transparency is not the mask
+        m = arr.any(axis=-1)
+    else:
+        size = [int(x) for x in mask["size"]]
+        counts = np.asarray(mask["counts"], dtype=np.int64)
+        if (counts < 0).any():
+            raise InvalidInputError(field, "run lengths must be ≥ 0")
+        if size != [h, w]:
+            raise InvalidInputError(field, f"size {size} differs from the image's [{h}, {w}]")
+        if int(counts.sum()) != h * w:
+            raise InvalidInputError(
+                field, f"run lengths sum to {int(counts.sum())}, the image has {h * w} pixels"
+            )
+        vals = np.zeros(len(counts), bool)
+        vals[1::2] = True
+        m = np.repeat(vals, counts).reshape(h, w)
+    if m.shape != (h, w):
+        raise InvalidInputError(field, f"is {m.shape[1]}×{m.shape[0]}, the image is {w}×{h}")
+    if not m.any():
+        raise InvalidInputError(field, "is empty (no object pixel)")
+    return m
+
+
+def check_objects(objects: list, rgb: np.ndarray, depth: np.ndarray, max_pixels: int) -> np.ndarray:
+    """The request's objects' masks (N, H, W) bool; each must cover observed depth."""
+    masks = []
+    for i, o in enumerate(objects):
+        field = f"objects[{i}].mask"
+        m = decode_mask(
+            field, o.mask if isinstance(o.mask, str) else o.mask.model_dump(), rgb.shape[:2], max_pixels
+        )
+        seen = int((m & (depth > 0)).sum())
+        if seen < 20:
+            raise InvalidInputError(
+                field, f"{o.name!r} covers {seen} pixels with depth (at least 20 are needed to see it in 3-D)"
+            )
+        masks.append(m)
+    return np.stack(masks)
+
+
 def check_observation(
     rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, pose: list | None
 ) -> np.ndarray | None:

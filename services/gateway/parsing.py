@@ -56,15 +56,18 @@ def normalise(req: GroundRequest, gw: Gateway) -> dict:
         rgb = inputs.decode_rgb(inputs.b64("rgb", obs.rgb), max_px)
         depth = inputs.decode_depth(inputs.b64("depth", obs.depth), max_px)
         pose = inputs.check_observation(rgb, depth, obs.intrinsics, obs.T_world_camera)
+        masks = None if obs.objects is None else inputs.check_objects(obs.objects, rgb, depth, max_px)
     except InvalidInputError as exc:
         raise HTTPException(422, f"observation.{exc}") from None
-    return store_observation(gw, rec, rgb, depth, obs.intrinsics.model_dump(), pose)
+    return store_observation(gw, rec, rgb, depth, obs.intrinsics.model_dump(), pose, obs.objects, masks)
 
 
 def multipart(form: Any, gw: Gateway) -> dict:
     """Files ``rgb``, ``depth`` and text fields → the job's record."""
     try:
         intr = Intrinsics(**(form_json(form, "intrinsics", True) or {}))
+        given = form_json(form, "objects")
+        objects = None if given is None else objects_adapter().validate_python(given)
         fields = GroundFields(
             instruction=form_text(form, "instruction", True),
             task_type=form_text(form, "task_type"),
@@ -77,18 +80,39 @@ def multipart(form: Any, gw: Gateway) -> dict:
         rgb = inputs.decode_rgb(form_file(form, "rgb"), max_px)
         depth = inputs.decode_depth(form_file(form, "depth"), max_px)
         pose = inputs.check_observation(rgb, depth, intr, form_json(form, "T_world_camera"))
+        masks = None if objects is None else inputs.check_objects(objects, rgb, depth, max_px)
     except InvalidInputError as exc:
         raise HTTPException(422, str(exc)) from None
-    return store_observation(gw, fields.record(), rgb, depth, intr.model_dump(), pose)
+    return store_observation(gw, fields.record(), rgb, depth, intr.model_dump(), pose, objects, masks)
 
 
-def store_observation(gw: Gateway, rec: dict, rgb, depth, intrinsics: dict, pose) -> dict:
-    """Check the services can serve images, store them as artifacts and add them to the record."""
+def objects_adapter():
+    """The multipart ``objects`` field: the JSON list ``observation.objects`` takes."""
+    from pydantic import TypeAdapter
+
+    from services.common.schemas import ObjectsField
+
+    return TypeAdapter(ObjectsField)
+
+
+def store_observation(
+    gw: Gateway, rec: dict, rgb, depth, intrinsics: dict, pose, objects=None, masks=None
+) -> dict:
+    """Check the services can serve images, store them as artifacts and add them to the record. With the
+    client's ``objects`` (and their decoded ``masks`` (N, H, W)) no object naming or segmentation is needed."""
     if rec["options"].get("reconstructor") == "oracle":
         raise HTTPException(422, "options.reconstructor: oracle needs a scene-kit scene")
-    gw.check_images()
+    if objects is None:
+        gw.check_images()
     try:
         arrays = gw.artifacts.put_arrays(rgb=rgb, depth=depth)
+        given = None
+        if objects is not None:
+            given = {
+                "names": [o.name for o in objects],
+                "parts": {o.name: o.parts for o in objects if o.parts is not None},
+                "masks": gw.artifacts.put_arrays(masks=masks),
+            }
     except OSError as exc:
         raise unavailable("artifact store", exc) from None
     rec["observation"] = {
@@ -96,6 +120,7 @@ def store_observation(gw: Gateway, rec: dict, rgb, depth, intrinsics: dict, pose
         "rgb_png": gw.put_artifact(png_bytes(rgb), "image/png"),
         "intrinsics": intrinsics,
         "T_world_camera": None if pose is None else pose.tolist(),
+        "objects": given,
     }
     return rec
 

@@ -40,16 +40,23 @@ def capabilities() -> dict[str, bool]:
 
 
 def enumerate_objects(ctx, state: State, item: str | None) -> dict:
-    """RGB → object names (unique, in the backend's order)."""
+    """RGB → object names (unique, in the backend's order), or the client's names."""
+    obs = load_observation(ctx.artifacts, state)
+    if obs.record.objects is not None:  # the client named them (observation.objects)
+        return EnumerateOut(names=list(obs.record.objects.names), backend="client").dump()
     _, r = _reasoner(ctx)
-    names = r.enumerate_objects(load_observation(ctx.artifacts, state))
+    names = r.enumerate_objects(obs)
     return EnumerateOut(names=list(dict.fromkeys(names)), backend=r.objects_label).dump()
 
 
 def list_parts(ctx, state: State, item: str | None) -> dict:
-    """One object (``item`` = its name) → part names."""
+    """One object (``item`` = its name) → part names (the client's, when it listed them)."""
+    obs = load_observation(ctx.artifacts, state)
+    given = obs.record.objects
+    if given is not None and item in given.parts:  # the client listed them
+        return ListPartsOut(parts=list(given.parts[item])).dump()
     _, r = _reasoner(ctx)
-    return ListPartsOut(parts=r.list_parts(load_observation(ctx.artifacts, state), item)).dump()
+    return ListPartsOut(parts=r.list_parts(obs, item)).dump()
 
 
 def select(ctx, state: State, item: str | None) -> dict:

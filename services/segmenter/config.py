@@ -6,6 +6,9 @@ each view; scene-kit requests only) or ``sam3`` (transformers ``Sam3Model`` from
 segmenter's own (``SEGMENTER_VLM_BACKEND`` = ``qwen3vl`` with ``SEGMENTER_VLM_MODEL_DIR``, or ``openai``
 with ``SEGMENTER_VLM_URL`` / ``SEGMENTER_VLM_MODEL``); it must answer Qwen3-VL's ``bbox_2d`` format.
 Unset (``none``): no fallback.
+``parts``: ``auto`` segments parts with the backend where it can (SAM3, or the oracle on scene-kit
+scenes) and otherwise with the CPU geometric part segmenter (``services/segmenter/geometric.py``: the
+object's mesh split by shape, for uploaded images without SAM3); ``geometric`` always uses the latter.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ class SegmenterSettings(BaseSettings):
     score_threshold: float = Field(0.5, ge=0, le=1)
     mask_threshold: float = Field(0.5, ge=0, le=1)
     fallback: bool = True
+    parts: Literal["auto", "geometric"] = "auto"
 
     @property
     def label(self) -> str:

@@ -188,15 +188,13 @@ def _chain(
         cuts3, cost3 = _best_cuts(count, feats, 3, min_bins=3)
         if cost3 < 0.4 * cost and len(cuts3) == 2:
             options.append(([slim, bulk, slim], cuts3, cost3))
-    order, cuts, _ = min(options, key=lambda o: (score(o[0], o[1]) + (0 if len(o[0]) == k else -1.0)))
+    order, cuts, _ = min(options, key=lambda o: score(o[0], o[1]) + (0 if len(o[0]) == k else -1.0))
     notes.append("chain " + " → ".join(order))
     seg = np.searchsorted(np.asarray(cuts), idx, side="right")
     return np.array([names.index(order[s]) for s in range(len(order))])[seg]
 
 
-def _vessel(
-    p: np.ndarray, names: list[str], notes: list[str], rng: np.random.Generator
-) -> np.ndarray:
+def _vessel(p: np.ndarray, names: list[str], notes: list[str], rng: np.random.Generator) -> np.ndarray:
     """Points (N, 3) in the object frame (z up from the bottom) of an upright vessel → index into names."""
     out = np.full(len(p), -1)
     z = p[:, 2] - np.percentile(p[:, 2], 1)
@@ -206,9 +204,15 @@ def _vessel(
     r = np.hypot(p[:, 0] - cx, p[:, 1] - cy)
     bins = 24
     zi = np.clip((z / height * bins).astype(int), 0, bins - 1)
-    # the body's radius at each height: a high quantile of the points there, robust to thin appendages
+    # the body's top: the highest height whose points go all round the axis (a handle arc does not)
+    sector = ((np.arctan2(p[:, 1] - cy, p[:, 0] - cx) + np.pi) / (2 * np.pi) * 16).astype(int) % 16
+    cover = np.array([len(np.unique(sector[zi == i])) for i in range(bins)])
+    ring = np.flatnonzero(cover >= 12)
+    top_bin = int(ring.max()) if len(ring) else bins - 1
+    top = (top_bin + 1) / bins * height
+    # the body's radius at each height up to the top (a quantile, robust to thin appendages)
     prof = np.full(bins, np.nan)
-    for i in range(bins):
+    for i in range(top_bin + 1):
         sel = zi == i
         if sel.sum() >= 8:
             prof[i] = np.percentile(r[sel], 60)
@@ -219,24 +223,19 @@ def _vessel(
     wanted = [n for n in names if n in APPENDAGES]
     body = np.ones(len(p), bool)
     if wanted:
-        # the body top: the highest height with a wide ring of points
-        ring = np.array([(zi == i).sum() for i in range(bins)])
-        wide = np.flatnonzero((prof > 0.6 * r_max) & (ring >= 0.3 * np.median(ring[ring > 0])))
-        top = (wide.max() + 1) / bins * height if len(wide) else height
-        out_of = (r > 1.2 * body_r + 0.006) | (z > top + 0.006)
+        out_of = (r > 1.08 * body_r + 0.003) | (z > top + 0.006)
+        assigned: dict[str, list[np.ndarray]] = {}
         if out_of.sum() >= 10:
             from sklearn.cluster import DBSCAN
 
-            lab = DBSCAN(eps=max(0.012, 0.08 * height), min_samples=5).fit(p[out_of]).labels_
+            lab = DBSCAN(eps=max(0.01, 0.06 * top), min_samples=5).fit(p[out_of]).labels_
             comps = [np.flatnonzero(out_of)[lab == c] for c in set(lab.tolist()) - {-1}]
-            comps = [c for c in comps if len(c) >= 0.01 * len(p)]
-            assigned: dict[str, list[np.ndarray]] = {}
-            if "lid" in wanted:
-                above = [c for c in comps if np.median(z[c]) > top and np.median(r[c]) < 0.5 * r_max]
-                if above:
-                    lid = min(above, key=lambda c: float(np.median(r[c])))
-                    assigned["lid"] = [lid]
-                    comps = [c for c in comps if c is not lid]
+            comps = [c for c in comps if len(c) >= 0.005 * len(p)]
+            if "lid" in wanted:  # a knob above the top, on the axis
+                knobs = [c for c in comps if np.median(r[c]) < 0.3 * r_max]
+                if knobs:
+                    assigned["lid"] = knobs
+                    comps = [c for c in comps if not any(c is k for k in knobs)]
             if "spout" in wanted and comps:
                 lean = [float(np.corrcoef(z[c], r[c])[0, 1]) if len(c) > 2 else -1 for c in comps]
                 j = int(np.argmax(lean))
@@ -249,10 +248,11 @@ def _vessel(
                     out[c] = names.index(name)
                     body[c] = False
             notes.append("appendages " + ", ".join(f"{n}×{len(c)}" for n, c in assigned.items()))
-        if "lid" in wanted and "lid" not in {names[i] for i in set(out[out >= 0].tolist())}:
-            cap = body & (z > 0.9 * height) & (r < 0.55 * r_max)
+        if "lid" in wanted:  # the top of the body, inside the shoulder
+            cap = body & (z > 0.85 * top) & (r < 0.55 * r_max)
             out[cap] = names.index("lid")
             body &= ~cap
+        height = top
     rest = [n for n in names if n not in APPENDAGES and n in VESSEL] or [
         n for n in names if n not in APPENDAGES
     ]

@@ -11,8 +11,11 @@ from services.common.observation import load_observation, rle_encode
 from services.common.stage_io import (
     EnumerateOut,
     FallbackCounts,
+    GivenObjects,
+    ListPartsOut,
     ObjectEntry,
     PartMasks,
+    ReconstructOut,
     RegisterOut,
     SegmentObjectsOut,
     SegmentPartsOut,
@@ -24,6 +27,8 @@ from services.common.vocab import REGION_ROLE, REGIONS
 from services.segmenter.backends.base import SegmenterBackend, ViewGroup
 from services.segmenter.config import BoxVLMSettings, SegmenterSettings
 from services.segmenter.fallback import FallbackStats, segment_with_fallback
+from services.segmenter.geometric import PartSegmentation
+from services.segmenter.geometric import segment_parts as segment_geometric
 
 
 def _backend(ctx) -> tuple[SegmenterSettings, SegmenterBackend]:
@@ -58,9 +63,11 @@ def capabilities() -> dict[str, bool]:
 
 def segment_objects(ctx, state: State, item: str | None) -> dict:
     """Object names → one (H, W) mask each; objects not found are dropped with a warning."""
-    cfg, backend = _backend(ctx)
     names = EnumerateOut.of(state).names
     obs = load_observation(ctx.artifacts, state)
+    if obs.record.objects is not None:
+        return _given_objects(ctx, obs.record.objects)
+    cfg, backend = _backend(ctx)
     seg = backend.for_observation(obs)
     st = FallbackStats()
     out = segment_with_fallback(
@@ -95,6 +102,65 @@ def segment_objects(ctx, state: State, item: str | None) -> dict:
     ).dump()
 
 
+def _given_objects(ctx, given: GivenObjects) -> dict:
+    """The client's masks (``observation.objects``, checked by the gateway) as this stage's output."""
+    masks = ctx.artifacts.get_arrays(given.masks)["masks"].astype(bool)
+    objects = {}
+    for n, m in zip(given.names, masks, strict=True):
+        ys, xs = np.nonzero(m)
+        objects[n] = ObjectEntry(
+            score=1.0,
+            pixels=int(m.sum()),
+            box=[int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
+            rle=rle_encode(m),
+        )
+    return SegmentObjectsOut(
+        order=list(given.names),
+        objects=objects,
+        masks=given.masks,
+        backend="client",
+        fallback=FallbackCounts(),
+    ).dump()
+
+
+def _geometric_parts(ctx, state: State, specs: dict, obs) -> dict:
+    """The CPU part segmenter (:mod:`services.segmenter.geometric`): each region's object mesh split into
+    its listed parts by shape, the part's faces seen in each view (the views' triangle ids)."""
+    reg = RegisterOut.items(state)
+    recon = ReconstructOut.items(state)
+    listed = {n: o.parts for n, o in ListPartsOut.items(state).items()}
+    by_object: dict[str, PartSegmentation] = {}
+    masks, warnings, notes = {}, [], {}
+    for key, (role, name, part) in specs.items():
+        r = reg[role]
+        views = ctx.artifacts.get_arrays(r.views)
+        if name not in by_object:
+            mesh = ctx.artifacts.get_arrays(r.mesh)
+            by_object[name] = segment_geometric(
+                mesh["vertices"], mesh["faces"], listed.get(name, []), up=_up(recon[role], obs)
+            )
+            notes[name] = f"{by_object[name].layout}: " + "; ".join(by_object[name].notes)
+        seg = by_object[name]
+        faces = seg.face_mask(part)
+        if part not in seg.parts and len(seg.parts) > 1:
+            warnings.append(
+                f"{key}: {part!r} is not among {name}'s parts {seg.parts}; the whole object is used"
+            )
+        tri = views["triangle"]
+        masks[key] = (tri >= 0) & faces[np.clip(tri, 0, None)]
+    return {"masks": masks, "warnings": warnings, "notes": notes}
+
+
+def _up(rec: ReconstructOut, obs) -> np.ndarray | None:
+    """The up direction in the camera frame: the support plane's normal, else the camera pose's world z."""
+    plane = rec.metadata.get("support_plane")
+    if plane is not None:
+        return np.asarray(plane[:3], float)
+    if obs.T_world_camera is not None:
+        return obs.T_world_camera[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    return None
+
+
 def region_specs(selection: SelectionRecord) -> dict[str, tuple[str, str, str]]:
     """Region key → (role, object name, part name)."""
     s = selection
@@ -108,6 +174,11 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
     specs = region_specs(SelectOut.of(state).selection)
     obs = load_observation(ctx.artifacts, state)
     single = state.options.get("grounding", "multi-view") == "single-view"
+    geometric = cfg.parts == "geometric" or (
+        cfg.parts == "auto" and obs.truth is None and not backend.serves_images
+    )
+    if geometric and not single:
+        return _parts_out(ctx, specs, _geometric_parts(ctx, state, specs, obs), "geometric (mesh shape)")
     if single:  # the ablation: the observed image is the only view (identity pose), seen where the object is
         eye = np.eye(4)[None]
         seen = {r: obs.mask(specs[k][1])[None] for k, (r, *_) in specs.items()}
@@ -135,9 +206,21 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
     for (key, k), good in zip(owner, out, strict=True):
         if good:
             masks[key][k] = np.logical_or.reduce([i.mask for i in good])
-    warnings = []
     for key in list(masks):
         masks[key] &= seen[specs[key][0]]
+    return _parts_out(
+        ctx,
+        specs,
+        {"masks": masks, "warnings": [], "notes": {}},
+        backend.label,
+        FallbackCounts(fired=st.fired, recovered=st.recovered),
+    )
+
+
+def _parts_out(ctx, specs: dict, found: dict, label: str, fallback: FallbackCounts | None = None) -> dict:
+    """Region masks (key → (K, H, W) bool) → the stage's output; a region seen in no view is dropped."""
+    masks, warnings = found["masks"], list(found["warnings"])
+    for key in list(masks):
         if not masks[key].any():
             warnings.append(f"{key}: {specs[key][2]!r} found in no view")
             del masks[key]
@@ -154,7 +237,8 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
     }
     return SegmentPartsOut(
         regions=regions,
-        backend=backend.label,
-        fallback=FallbackCounts(fired=st.fired, recovered=st.recovered),
+        backend=label,
+        fallback=fallback or FallbackCounts(),
         warnings=warnings,
+        notes=found["notes"],
     ).dump()

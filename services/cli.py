@@ -218,6 +218,13 @@ def ground(
     ] = None,
     instruction: Annotated[str | None, typer.Option(help="The instruction, e.g. 'cut the cake'.")] = None,
     pose: Annotated[str | None, typer.Option(help="T_world_camera as JSON 4×4 or a JSON file.")] = None,
+    objects: Annotated[
+        Path | None,
+        typer.Option(
+            help="Your own objects: a JSON file, a list of {name, mask, parts?}; mask = a PNG file path "
+            "(relative to the JSON file; non-zero = object) or RLE. Then no VLM or SAM3 is needed."
+        ),
+    ] = None,
     task: Annotated[str | None, typer.Option(help="Or a scene-kit scene: its task type.")] = None,
     seed: Annotated[int, typer.Option(help="Scene-kit seed (with --task).")] = 0,
     occlusion: Annotated[float, typer.Option(help="Scene-kit occlusion (with --task).")] = 0.0,
@@ -261,7 +268,8 @@ def ground(
                 "rgb": base64.b64encode(rgb.read_bytes()).decode(),
                 "depth": base64.b64encode(depth.read_bytes()).decode(),
                 "intrinsics": load_json(intrinsics, "intrinsics"),
-                "T_world_camera": load_json(pose, "pose"),
+                "T_world_camera": camera_pose(load_json(pose, "pose")),
+                **({} if objects is None else {"objects": load_objects(objects)}),
             },
             "instruction": instruction,
             "options": options,
@@ -300,8 +308,50 @@ def ground(
     s = r.selection
     typer.echo(
         f"tool {s.tool} (grasp {s.grasp_part}, act {s.function_part}), target {s.target} ({s.target_part}); "
-        f"regions {list(r.regions)}; plan {'ok' if r.plan and r.plan.get('success') else 'none'} -> {out}"
+        f"regions {list(r.regions)}; plan {plan_verdict(r.plan, plan)} -> {out}"
     )
+
+
+def plan_verdict(result_plan: dict | None, requested: bool = True) -> str:
+    """``ok``, ``failed (reason)`` or ``not requested``: a plan that was asked for is never ``none``."""
+    if result_plan is None:
+        return "not requested" if not requested else "failed (none was made: see the result's warnings)"
+    if result_plan.get("success"):
+        return "ok"
+    return f"failed ({result_plan.get('failure') or 'no reason given'})"
+
+
+def camera_pose(value):
+    """A pose file's content: a 4×4 list, or the scene kit's ``camera_pose.json`` ({"T_world_camera": …})."""
+    if isinstance(value, dict) and "T_world_camera" in value:
+        return value["T_world_camera"]
+    return value
+
+
+def load_objects(path: Path) -> list[dict]:
+    """``--objects`` JSON → ``observation.objects`` (mask files read and base64-encoded)."""
+    import base64
+
+    try:
+        items = json.loads(path.read_text())
+    except FileNotFoundError:
+        _fail(f"no such file: {path}")
+    except (OSError, ValueError) as exc:
+        _fail(f"invalid objects file {path}: {exc}")
+    if not isinstance(items, list):
+        _fail(f"invalid objects file {path}: expected a JSON list of {{name, mask}}")
+    out = []
+    for i, o in enumerate(items):
+        if not isinstance(o, dict) or "mask" not in o:
+            _fail(f"invalid objects file {path}: item {i} needs a name and a mask")
+        mask = o["mask"]
+        if isinstance(mask, str) and not mask.startswith("iVBOR"):  # a file path, not base64 PNG
+            f = (path.parent / mask) if not Path(mask).is_absolute() else Path(mask)
+            if not f.is_file():
+                _fail(f"no such file: {f} (objects[{i}].mask)")
+            mask = base64.b64encode(f.read_bytes()).decode()
+        out.append({**o, "mask": mask})
+    return out
 
 
 @app.command("demo")
@@ -345,11 +395,10 @@ def demo(
     overlay_png(figures, out / "overlay.png")
     html_view(figures, out / "view.html")
     sel = result["selection"]
-    ok = (result.get("plan") or {}).get("success")
     typer.echo(
         f"{result['instruction']!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "
         f"target {sel['target']} ({sel['target_part']}); regions {sorted(result['regions'])}; "
-        f"plan {'ok' if ok else 'none' if ok is None else 'failed'} -> {out}"
+        f"plan {plan_verdict(result.get('plan'), plan)} -> {out}"
     )
 
 

@@ -58,3 +58,39 @@ def test_existing_folder_is_not_overwritten_without_flag(tmp_path):
 def test_show_on_a_non_scene_folder_fails(tmp_path):
     r = runner.invoke(app, ["scene", "show", str(tmp_path)])
     assert r.exit_code != 0 and "not a scene folder" in r.output
+
+
+def test_ground_own_image_with_an_objects_file(tmp_path, scene_dir):
+    """``grow2 ground`` with RGB-D files, the scene kit's camera_pose.json and an objects file of mask PNGs."""
+    import numpy as np
+
+    instance = np.asarray(Image.open(scene_dir / "instance.png"))
+    objects = []
+    for o in json.loads((scene_dir / "scene.json").read_text())["objects"]:
+        m = instance == o["instance_id"]
+        if m.any():
+            Image.fromarray(m.astype(np.uint8) * 255).save(tmp_path / f"{o['instance_id']}.png")
+            objects.append({"name": o["name"], "mask": f"{o['instance_id']}.png"})
+    (tmp_path / "objects.json").write_text(json.dumps(objects))
+    base = ["ground", "--rgb", str(scene_dir / "rgb.png"), "--depth", str(scene_dir / "depth.png")]
+    base += [
+        "--intrinsics",
+        str(scene_dir / "intrinsics.json"),
+        "--pose",
+        str(scene_dir / "camera_pose.json"),
+    ]
+    base += ["--instruction", "cut the cake", "--no-plan", "--views", "4"]
+    out = tmp_path / "result.json"
+    r = runner.invoke(app, [*base, "--objects", str(tmp_path / "objects.json"), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "plan not requested" in r.output and "none" not in r.output.split("plan")[-1]
+    result = json.loads(out.read_text())["result"]
+    assert result["backends"]["objects"] == "client" and set(result["regions"]) == {
+        "tool_grasp",
+        "tool_function",
+        "target_function",
+    }
+    objects[0]["mask"] = "missing.png"
+    (tmp_path / "objects.json").write_text(json.dumps(objects))
+    r = runner.invoke(app, [*base, "--objects", str(tmp_path / "objects.json")])
+    assert r.exit_code != 0 and "no such file" in r.output and "Traceback" not in r.output

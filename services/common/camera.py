@@ -9,7 +9,7 @@ and of open3d's ``create_from_depth_image``): back-projection is x = (u − cx)�
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -20,7 +20,8 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
 class Intrinsics(BaseModel):
-    """Pinhole intrinsics in pixels; ``width``/``height`` in pixels."""
+    """Pinhole intrinsics in pixels (fx, fy, cx, cy, or a 3×3 ``K`` instead); ``width``/``height`` in pixels
+    of the colour image, to which the depth must be registered (same pixel grid)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -30,6 +31,28 @@ class Intrinsics(BaseModel):
     cy: Annotated[float, Field(allow_inf_nan=False)]
     width: Annotated[int, Field(gt=0, le=16384)]
     height: Annotated[int, Field(gt=0, le=16384)]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_matrix(cls, data: Any) -> Any:
+        """Also accept ``{"K": 3×3 camera matrix, "width", "height"}`` (zero skew, last row 0 0 1)."""
+        if not isinstance(data, dict) or "K" not in data:
+            return data
+        data = dict(data)
+        k = data.pop("K")
+        try:
+            m = np.asarray(k, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError("K must be a 3×3 matrix of numbers") from None
+        if m.shape != (3, 3) or not np.isfinite(m).all():
+            raise ValueError(f"K must be a finite 3×3 matrix, got shape {m.shape}")
+        if abs(m[0, 1]) > 1e-9 or abs(m[1, 0]) > 1e-9 or not np.allclose(m[2], [0, 0, 1]):
+            raise ValueError("K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)")
+        given = {k2 for k2 in ("fx", "fy", "cx", "cy") if k2 in data}
+        if given:
+            raise ValueError(f"give K or {', '.join(sorted(given))}, not both")
+        data.update(fx=m[0, 0], fy=m[1, 1], cx=m[0, 2], cy=m[1, 2])
+        return data
 
     @model_validator(mode="after")
     def _principal_point_plausible(self) -> Intrinsics:

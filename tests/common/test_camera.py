@@ -67,3 +67,23 @@ def test_validate_pose_names_the_problem():
         validate_pose(np.eye(3))
     with pytest.raises(InvalidInputError, match="rotation"):
         validate_pose(np.diag([1.0, 1.0, -1.0, 1.0]))
+
+
+def test_intrinsics_accept_a_3x3_matrix():
+    import pytest
+    from pydantic import ValidationError
+
+    from services.common.camera import Intrinsics
+
+    k = [[600.0, 0, 320.0], [0, 610.0, 240.0], [0, 0, 1]]
+    a = Intrinsics(K=k, width=640, height=480)
+    assert (a.fx, a.fy, a.cx, a.cy) == (600.0, 610.0, 320.0, 240.0)
+    assert Intrinsics.model_validate({"K": k, "width": 640, "height": 480}) == a
+    for bad, needle in (
+        ({"K": [[1, 2], [3, 4]]}, "3×3"),
+        ({"K": [[600, 5, 320], [0, 610, 240], [0, 0, 1]]}, "no skew"),
+        ({"K": k, "fx": 600.0}, "not both"),
+        ({"K": "x"}, "3×3"),
+    ):
+        with pytest.raises(ValidationError, match=needle):
+            Intrinsics(**bad, width=640, height=480)

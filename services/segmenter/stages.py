@@ -83,15 +83,7 @@ def segment_objects(ctx, state: State, item: str | None) -> dict:
     if not order:
         raise InvalidInputError("observation", f"none of the named objects {names} could be segmented")
     masks = np.stack([found[n][0] for n in order])
-    objects = {}
-    for n, m in zip(order, masks, strict=True):
-        ys, xs = np.nonzero(m)
-        objects[n] = ObjectEntry(
-            score=found[n][1],
-            pixels=int(m.sum()),
-            box=[int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
-            rle=rle_encode(m),
-        )
+    objects = {n: _entry(m, found[n][1]) for n, m in zip(order, masks, strict=True)}
     return SegmentObjectsOut(
         order=order,
         objects=objects,
@@ -102,18 +94,21 @@ def segment_objects(ctx, state: State, item: str | None) -> dict:
     ).dump()
 
 
+def _entry(mask: np.ndarray, score: float) -> ObjectEntry:
+    """One object's summary: score, pixel count, box (x0, y0, x1, y1 exclusive) and RLE of its (H, W) mask."""
+    ys, xs = np.nonzero(mask)
+    return ObjectEntry(
+        score=score,
+        pixels=int(mask.sum()),
+        box=[int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
+        rle=rle_encode(mask),
+    )
+
+
 def _given_objects(ctx, given: GivenObjects) -> dict:
     """The client's masks (``observation.objects``, checked by the gateway) as this stage's output."""
     masks = ctx.artifacts.get_arrays(given.masks)["masks"].astype(bool)
-    objects = {}
-    for n, m in zip(given.names, masks, strict=True):
-        ys, xs = np.nonzero(m)
-        objects[n] = ObjectEntry(
-            score=1.0,
-            pixels=int(m.sum()),
-            box=[int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
-            rle=rle_encode(m),
-        )
+    objects = {n: _entry(m, 1.0) for n, m in zip(given.names, masks, strict=True)}
     return SegmentObjectsOut(
         order=list(given.names),
         objects=objects,

@@ -184,3 +184,20 @@ def sample_surface(
     s = np.sqrt(r1)
     w = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
     return np.einsum("ki,kic->kc", w, v[fi]), fi
+
+
+def pose_out(T: np.ndarray, frame: str) -> dict:
+    """A 4×4 rigid pose as the result reports it: ``frame`` (``base`` or ``camera``: the frame it is
+    expressed in), ``matrix`` (row-major 4×4), ``position`` (m) and ``quaternion_xyzw`` (as ROS orders it,
+    w ≥ 0)."""
+    from scipy.spatial.transform import Rotation
+
+    T = np.asarray(T, dtype=np.float64)
+    q = Rotation.from_matrix(T[:3, :3]).as_quat()
+    q = -q if q[3] < 0 else q
+    return {
+        "frame": frame,
+        "matrix": T.tolist(),
+        "position": T[:3, 3].tolist(),
+        "quaternion_xyzw": q.tolist(),
+    }

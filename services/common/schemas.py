@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from services.common.camera import Intrinsics
-from services.common.vocab import JobStatus, TaskType
+from services.common.vocab import JobStatus, TaskHint
 
 
 class SceneRef(BaseModel):
@@ -94,15 +94,19 @@ ObjectsField = Annotated[list[ObjectIn], Field(min_length=2, max_length=32), Aft
 
 class ObservationIn(BaseModel):
     """One RGB-D observation with base64 images: ``rgb`` PNG/JPEG; ``depth`` a 16-bit PNG in millimetres or
-    a ``.npy`` float array in metres (0 or NaN = missing); ``T_world_camera`` optional (needed for world-frame
-    regions and for planning)."""
+    a ``.npy`` float array in metres (0 or NaN = missing), registered to the colour image (the same pixel of
+    both sees the same point); ``T_world_camera`` (row-major 4×4) the camera's pose in the robot's base frame
+    (the world frame: the Panda's base at the origin, z up), optional but needed for world-frame regions and
+    for planning."""
 
     model_config = ConfigDict(extra="forbid")
 
     rgb: str = Field(..., min_length=1, description="base64 PNG or JPEG")
     depth: str = Field(..., min_length=1, description="base64 16-bit PNG (mm) or .npy (m)")
     intrinsics: Intrinsics
-    T_world_camera: list[list[float]] | None = None
+    T_world_camera: list[list[float]] | None = Field(
+        None, description="row-major 4×4: the camera's pose in the robot's base frame (world frame, z up)"
+    )
     objects: list[ObjectIn] | None = Field(
         None,
         min_length=2,
@@ -156,13 +160,51 @@ class GroundOptions(BaseModel):
     )
 
 
+class RobotIn(BaseModel):
+    """The robot's state when the image was taken. World frame = the Panda's base frame (origin at the base,
+    z up); ``T_world_camera`` is the camera's pose in it."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    joints: list[float] | None = Field(
+        None,
+        min_length=7,
+        max_length=7,
+        description="the arm's 7 joint positions (rad, panda_joint1…7) to plan from; default: the home "
+        "configuration [0, -0.6, 0, -2.3, 0, 1.7, 0.785]",
+    )
+    gripper_width: float = Field(0.08, ge=0.0, le=0.08, description="the gripper's opening at the start, m")
+    table: Annotated[float, Field(ge=-0.5, le=0.5)] | Literal["estimate"] = Field(
+        0.0,
+        description="the table top's height z in the base frame (m), or 'estimate': fit the horizontal "
+        "plane under the objects in the depth image (needs T_world_camera)",
+    )
+
+    @field_validator("joints")
+    @classmethod
+    def _within_limits(cls, v: list[float] | None) -> list[float] | None:
+        from services.common.robot import ARM_JOINTS, ARM_LIMITS
+
+        for name, q, (lo, hi) in zip(ARM_JOINTS, v or [], ARM_LIMITS, strict=False):
+            if not lo <= q <= hi:
+                raise ValueError(f"{name} = {q:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}]")
+        return v
+
+
 class GroundFields(BaseModel):
     """What every grounding request has besides its input (the multipart form's text fields)."""
 
     model_config = ConfigDict(extra="forbid")
 
     instruction: str | None = Field(None, max_length=500)
-    task_type: TaskType | None = Field(None, description="overrides the reasoner's task type")
+    task_type: TaskHint | None = Field(
+        None,
+        description="the task, when the instruction leaves it open: steers the choice of tool and parts; "
+        "key poses exist for pound, cut, lift, sweep and pour (the others are reported as 'other')",
+    )
+    robot: RobotIn | None = Field(
+        None, description="the robot's start joints and the table height (default: home, table at z = 0)"
+    )
     options: GroundOptions = GroundOptions()
 
     @field_validator("instruction")
@@ -178,6 +220,7 @@ class GroundFields(BaseModel):
             "instruction": self.instruction,
             "task_type": self.task_type,
             "options": self.options.model_dump(),
+            **({"robot": self.robot.model_dump()} if self.robot is not None else {}),
         }
 
 
@@ -284,7 +327,16 @@ class MeshOut(BaseModel):
     glb: str
 
 
+FRAMES = {
+    "base": "the robot's base frame = the world frame: the Panda's base at the origin, z up, metres; "
+    "T_world_camera is the camera's pose in it (all *_world fields, the plan and camera_pose)",
+    "camera": "the observing camera's OpenCV frame: x right, y down, z forward, metres (all *_camera fields)",
+}
+
+
 class GroundResult(BaseModel):
+    """Grounded regions, meshes and the plan of one job; ``frames`` says what each frame name means."""
+
     instruction: str
     selection: SelectionOut
     objects: dict[str, ObjectOut]
@@ -296,7 +348,10 @@ class GroundResult(BaseModel):
     backends: dict[str, str]
     box_fallback: dict[str, int] = {}
     warnings: list[str]
-    observation: dict[str, Any]
+    observation: dict[str, Any] = Field(
+        ..., description="the stored inputs, and camera_pose (the camera in the base frame) when given"
+    )
+    frames: dict[str, str] = FRAMES
     answer_key: dict[str, Any] | None = None
     simulation: dict[str, Any] | None = Field(
         None, description="options.simulate: success, sub-flags, measures, mode, thresholds (physics)"

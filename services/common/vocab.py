@@ -25,6 +25,13 @@ SCENE_TASKS: tuple[str, ...] = (
     "pry",
 )
 
+# Every task type the reasoner knows (a request's ``task_type`` may name any of them; the unplanned ones
+# steer the choice of tool and parts, and the selection reports them as "other").
+KNOWN_TASKS: tuple[str, ...] = (*SCENE_TASKS, "other")
+TaskHint = Literal[
+    "pound", "cut", "lift", "sweep", "pour", "scoop", "stir", "poke", "press", "spread", "pry", "other"
+]
+
 # The two objects a selection names and the three regions grounded on them.
 ROLES: tuple[str, ...] = ("tool", "target")
 REGIONS: tuple[str, ...] = ("tool_grasp", "tool_function", "target_function")

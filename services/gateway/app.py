@@ -23,7 +23,9 @@ from services.gateway.runtime import Gateway
 
 DESCRIPTION = (
     "Which object to use as the tool, where to grasp and act (3D regions), and how (key poses, "
-    "grasps, a Franka Panda trajectory). Frames: camera = OpenCV, metres; world = T_world_camera's frame."
+    "grasps, a Franka Panda trajectory). Frames: camera = the observing camera's OpenCV frame (x right, "
+    "y down, z forward); world = base = the robot's base frame (the Panda's base at the origin, z up), in "
+    "which T_world_camera is the camera's pose. Metres, radians."
 )
 
 

@@ -43,8 +43,12 @@ def decode_rgb(data: bytes, max_pixels: int) -> np.ndarray:
         raise InvalidInputError("rgb", "image data is truncated or corrupt") from None
 
 
+MAX_MEDIAN_DEPTH = 20.0  # m: a tabletop scene further than this is a unit mistake (mm sent as metres)
+
+
 def decode_depth(data: bytes, max_pixels: int) -> np.ndarray:
-    """16-bit PNG (mm) or ``.npy`` (m) → (H, W) float32 metres, 0 where missing."""
+    """16-bit PNG (mm) or ``.npy`` (m) → (H, W) float32 metres, 0 where missing. Refused when the median
+    valid depth exceeds ``MAX_MEDIAN_DEPTH`` (millimetres sent as metres)."""
     if data[:6] == b"\x93NUMPY":
         _check_npy_header(data, max_pixels)
         try:
@@ -73,6 +77,14 @@ def decode_depth(data: bytes, max_pixels: int) -> np.ndarray:
     m = np.where(np.isfinite(m), m, 0.0)
     if not (m > 0).any():
         raise InvalidInputError("depth", "has no valid pixel (all 0 or NaN)")
+    median = float(np.median(m[m > 0]))
+    if median > MAX_MEDIAN_DEPTH:
+        unit = "millimetres (float .npy depth must be metres: divide by 1000, or send uint16 mm)"
+        raise InvalidInputError(
+            "depth",
+            f"median depth {median:.1f} m is beyond {MAX_MEDIAN_DEPTH:.0f} m: it looks like "
+            + (unit if data[:6] == b"\x93NUMPY" and median > 100 else "a scene too far for a tabletop robot"),
+        )
     return m.astype(np.float32)
 
 

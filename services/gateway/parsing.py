@@ -72,6 +72,7 @@ def multipart(form: Any, gw: Gateway) -> dict:
             instruction=form_text(form, "instruction", True),
             task_type=form_text(form, "task_type"),
             options=form_json(form, "options") or {},
+            robot=form_json(form, "robot"),
         )
     except (ValidationError, TypeError) as exc:
         raise HTTPException(422, errors(exc) if isinstance(exc, ValidationError) else str(exc)) from None
@@ -102,6 +103,10 @@ def store_observation(
     client's ``objects`` (and their decoded ``masks`` (N, H, W)) no object naming or segmentation is needed."""
     if rec["options"].get("reconstructor") == "oracle":
         raise HTTPException(422, "options.reconstructor: oracle needs a scene-kit scene")
+    if (rec.get("robot") or {}).get("table") == "estimate" and pose is None:
+        raise HTTPException(
+            422, "robot.table: 'estimate' needs T_world_camera (the table is found in the base frame)"
+        )
     if objects is None:
         gw.check_images()
     try:

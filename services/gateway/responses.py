@@ -29,15 +29,24 @@ GROUND_BODY = {
                         "depth": {
                             "type": "string",
                             "format": "binary",
-                            "description": "16-bit PNG mm or .npy m",
+                            "description": "16-bit PNG mm or .npy m, registered to the colour image "
+                            "(pixel (u, v) of both sees the same point)",
                         },
                         "intrinsics": {
                             "type": "string",
-                            "description": "JSON {fx, fy, cx, cy, width, height}",
+                            "description": "JSON {fx, fy, cx, cy, width, height} or {K: 3×3, width, height}",
                         },
                         "instruction": {"type": "string"},
-                        "T_world_camera": {"type": "string", "description": "JSON 4×4, row-major"},
+                        "T_world_camera": {
+                            "type": "string",
+                            "description": "JSON 4×4, row-major: the camera's pose in the robot's base frame",
+                        },
                         "task_type": {"type": "string"},
+                        "robot": {
+                            "type": "string",
+                            "description": "JSON RobotIn (start joints, table height)",
+                        },
+                        "objects": {"type": "string", "description": "JSON list of ObjectIn (names, masks)"},
                         "options": {"type": "string", "description": "JSON GroundOptions"},
                     },
                 }

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
+from services.common.geometry import pose_out
 from services.common.observation import observation_record
+from services.common.schemas import FRAMES
 from services.common.stage_io import (
     EnumerateOut,
     FuseOut,
@@ -118,7 +120,8 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
         "backends": backends,
         "box_fallback": fallback,
         "warnings": warnings,
-        "observation": observation_record(state).model_dump(mode="json"),
+        "observation": _observation(state),
+        "frames": FRAMES,
     }
     simulated = SimulateOut.maybe(state)
     if simulated is not None:
@@ -127,3 +130,11 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
     if observed is not None:
         result["answer_key"] = observed.answer_key
     return result
+
+
+def _observation(state: State) -> dict:
+    """The observation record, plus ``camera_pose`` (the camera in the base frame) when it has a pose."""
+    rec = observation_record(state).model_dump(mode="json")
+    if rec.get("T_world_camera") is not None:
+        rec["camera_pose"] = pose_out(np.asarray(rec["T_world_camera"]), "base")
+    return rec

@@ -25,6 +25,12 @@ class KeyPoseSettings(BaseSettings):
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")
+    table_z: float = Field(
+        0.0,
+        ge=-0.5,
+        le=0.5,
+        description="the table top's height in the base frame, m (the request's robot.table)",
+    )
     sweep_distance: float = Field(0.15, gt=0, description="post-sweep motion along the sweep direction")
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(

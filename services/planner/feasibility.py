@@ -94,16 +94,18 @@ def check_feasibility(
     names: dict[str, str],
     point_cloud: np.ndarray | None = None,
     start_q: np.ndarray = HOME,
+    table_z: float = 0.0,
     settings: FeasibilitySettings | None = None,
     key_settings: KeyPoseSettings | None = None,
     sampler: GraspSampler | None = None,
 ) -> Verdict:
     """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
-    ``grasp_part``, ``function_part`` (for the sentences)."""
+    ``grasp_part``, ``function_part`` (for the sentences). ``start_q``: the arm's start (7 or 9 joint
+    positions, rad); ``table_z``: the table top's height in the base frame (m)."""
     from services.planner.motion import TABLE, IKScreen, PandaPlanner, reach_problem, tool_under_table
 
     s = settings or FeasibilitySettings()
-    ks = key_settings or KeyPoseSettings()
+    ks = (key_settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
     tool_name, gp, fp = (
         names.get("tool", "tool"),
         names.get("grasp_part", "grasp part"),
@@ -111,11 +113,13 @@ def check_feasibility(
     )
     checks: dict = {}
     ext = np.sort(np.asarray(grasp_region.obb.extents, dtype=float))
-    lies = float(np.asarray(tool.vertices)[:, 2].max())
+    lies = float(np.asarray(tool.vertices)[:, 2].max()) - table_z
     shape = f"its {gp} is {_mm(ext[0])} × {_mm(ext[1])} × {_mm(ext[2])}"
     sampler = sampler or AntipodalSampler()
     try:
-        grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target])
+        grasps = sampler.sample(
+            tool, grasp_region.points, grasp_region.normals, [target], table_height=table_z
+        )
     except InvalidInputError:
         checks["grasp"] = {"grasps": 0, "antipodal_pairs": 0}
         return Verdict(
@@ -135,7 +139,9 @@ def check_feasibility(
             checks,
         )
     planner = PandaPlanner()
-    screen = IKScreen(planner.world(None, target, [], point_cloud, TABLE), start_q)
+    q0 = np.asarray(start_q, dtype=np.float64)
+    q0 = np.concatenate([q0, [0.04, 0.04]]) if q0.shape == (7,) else q0
+    screen = IKScreen(planner.world(None, target, [], point_cloud, TABLE, table_z), q0)
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     why: Counter = Counter()
     reached = None
@@ -146,12 +152,14 @@ def check_feasibility(
         except InvalidInputError as exc:
             return Verdict(False, "function_geometry", f"no key poses: {exc}", checks, grasps)
         poses = [("grasp", g.T_world_ee), *[(kp.name, kp.M @ g.T_world_ee) for kp in plan.poses]]
-        under = [(kp.name, r) for kp in plan.poses if (r := tool_under_table(kp.M, tool_pts))]
+        under = [
+            (kp.name, r) for kp in plan.poses if (r := tool_under_table(kp.M, tool_pts, table_z=table_z))
+        ]
         bad = (
             under[0]
             if under
             else next(
-                ((n, r) for n, T in poses if (r := reach_problem(T) or screen(T))),
+                ((n, r) for n, T in poses if (r := reach_problem(T, table_z) or screen(T))),
                 None,
             )
         )

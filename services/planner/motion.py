@@ -80,22 +80,24 @@ def _bvh(mesh: trimesh.Trimesh):
     return m
 
 
-def reach_problem(T_world_ee: np.ndarray) -> str | None:
+def reach_problem(T_world_ee: np.ndarray, table_z: float = 0.0) -> str | None:
     """A reason why the Panda cannot reach this hand pose — grasp point beyond its reach, or the hand pointing
-    upwards near the table (the wrist would have to be below the fingers) — or None."""
+    upwards near the table top at ``table_z`` (the wrist would have to be below the fingers) — or None."""
     tcp = T_world_ee[:3, :3] @ [0.0, 0.0, 0.105] + T_world_ee[:3, 3]
     d = float(np.linalg.norm(tcp - SHOULDER))
     if d > PANDA_REACH:
         return f"grasp point at {d:.2f} m from the shoulder is beyond the Panda's reach ({PANDA_REACH:.2f} m)"
-    if T_world_ee[2, 2] > 0.5 and T_world_ee[2, 3] < 0.08:
-        return "the hand would point upwards below 0.08 m (wrist under the table)"
+    if T_world_ee[2, 2] > 0.5 and T_world_ee[2, 3] < table_z + 0.08:
+        return "the hand would point upwards within 0.08 m of the table (wrist under the table)"
     return None
 
 
-def tool_under_table(M: np.ndarray, tool_points: np.ndarray, tolerance: float = 0.002) -> str | None:
+def tool_under_table(
+    M: np.ndarray, tool_points: np.ndarray, tolerance: float = 0.002, table_z: float = 0.0
+) -> str | None:
     """Why the tool moved by key pose ``M`` (4, 4) would be inside the table (its lowest point below
-    z = −``tolerance``), or None."""
-    z = float((tool_points @ M[:3, :3].T + M[:3, 3])[:, 2].min())
+    z = ``table_z`` − ``tolerance``), or None."""
+    z = float((tool_points @ M[:3, :3].T + M[:3, 3])[:, 2].min()) - table_z
     return None if z >= -tolerance else f"the tool would be {1000 * -z:.0f} mm inside the table"
 
 
@@ -149,9 +151,10 @@ class PandaPlanner:
         obstacles: Sequence[trimesh.Trimesh],
         point_cloud: np.ndarray | None,
         table: tuple[tuple[float, float], tuple[float, float]],
+        table_z: float = 0.0,
     ):
-        """An mplib planner whose world holds the table (a box under z = 0), the tool (None: left out),
-        the target, the obstacles and the point cloud (1 cm voxels); the base may touch the table."""
+        """An mplib planner whose world holds the table (a box under z = ``table_z``), the tool (None: left
+        out), the target, the obstacles and the point cloud (1 cm voxels); the base may touch the table."""
         import mplib
         import mplib.collision_detection.fcl as fcl
         from mplib import Pose
@@ -161,7 +164,10 @@ class PandaPlanner:
         box = fcl.Box([x1 - x0, y1 - y0, 0.04])
         pl.planning_world.add_object(
             fcl.FCLObject(
-                "table", Pose(p=[(x0 + x1) / 2, (y0 + y1) / 2, -0.0205]), [fcl.CollisionObject(box)], [Pose()]
+                "table",
+                Pose(p=[(x0 + x1) / 2, (y0 + y1) / 2, table_z - 0.0205]),
+                [fcl.CollisionObject(box)],
+                [Pose()],
             )
         )
         for name, mesh in (
@@ -191,6 +197,7 @@ class PandaPlanner:
         table: tuple[tuple[float, float], tuple[float, float]] = TABLE,
         validator: Callable[[Trajectory, Grasp], str | None] | None = None,
         first: int = 0,
+        table_z: float = 0.0,
     ) -> MotionResult:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
         [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
@@ -208,6 +215,9 @@ class PandaPlanner:
         if not grasps:
             raise InvalidInputError("grasps", "no grasp candidates")
         t0 = time.perf_counter()
+        if (why := self.start_problem(q, tool, target, obstacles, point_cloud, table, table_z)) is not None:
+            fail = [{"attempt": 0, "step": "start", "reason": why}]
+            return MotionResult(False, None, None, [], None, fail, time.perf_counter() - t0)
         failures: list[dict] = []
         attempt = 0
         tool_pts = np.asarray(tool.vertices, dtype=np.float64)
@@ -218,8 +228,8 @@ class PandaPlanner:
             attempt += 1
             motions = key_poses(variant)
             ee = [(n, M @ grasp.T_world_ee) for n, M in motions]
-            reasons = [(n, reach_problem(T)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
-            reasons += [(n, tool_under_table(M, tool_pts)) for n, M in motions]
+            reasons = [(n, reach_problem(T, table_z)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
+            reasons += [(n, tool_under_table(M, tool_pts, table_z=table_z)) for n, M in motions]
             bad = [(n, r) for n, r in reasons if r]
             if bad:
                 failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
@@ -227,7 +237,7 @@ class PandaPlanner:
             import mplib
 
             mplib.set_global_seed(cfg.seed + attempt)
-            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table)
+            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
             if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
                 res = {"step": "re-check", "reason": why}
             if isinstance(res, Trajectory):
@@ -237,11 +247,27 @@ class PandaPlanner:
             failures.append({"attempt": attempt, **res})
         return MotionResult(False, None, None, [], None, failures, time.perf_counter() - t0)
 
-    def _attempt(self, q, tool, target, grasp, ee, obstacles, point_cloud, table) -> Trajectory | dict:
+    def start_problem(self, q, tool, target, obstacles, point_cloud, table, table_z=0.0) -> str | None:
+        """Why the start configuration ``q`` (9,) cannot be planned from (the arm already touches the table,
+        an object or the point cloud), or None."""
+        pl = self.world(tool, target, obstacles, point_cloud, table, table_z)
+        pl.planning_world.set_qpos_all(np.asarray(q, dtype=np.float64)[pl.move_group_joint_indices])
+        coll = pl.planning_world.check_collision()
+        if not coll:
+            return None
+        c = coll[0]
+        return (
+            f"the start configuration is in collision: {c.link_name1 or c.object_name1} touches "
+            f"{c.object_name2 or c.link_name2}"
+        )
+
+    def _attempt(
+        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0
+    ) -> Trajectory | dict:
         cfg = self.cfg
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
-        pl = self.world(tool, target, obstacles, point_cloud, table)
+        pl = self.world(tool, target, obstacles, point_cloud, table, table_z)
         art = pl.robot.get_name()
         acm = pl.planning_world.get_allowed_collision_matrix()
         pieces: list[tuple[str, np.ndarray]] = []

@@ -2,9 +2,10 @@
 function-part geometry) and the plan — key poses, grasps and a Panda trajectory from the three world-frame
 regions.
 
-Both need the camera pose (world frame: the Panda's base at the origin, z up, table top at z = 0); without
-it, or for task types without key-pose definitions, nothing is checked and the job gets a warning and no
-plan.
+Both need the camera pose (world frame: the Panda's base at the origin, z up). They start from the request's
+``robot`` state (joints, default home; table height, default z = 0, or estimated from the depth image).
+Without a pose, or for task types without key-pose definitions, nothing is checked and the job gets a
+warning and no plan.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from services.common.camera import transform_points
 from services.common.observation import load_observation
 from services.common.stage_io import FeasibilityOut, FuseOut, PlanOut, RegisterOut, SelectOut, State
 from services.common.vocab import REGIONS
+from services.planner.table import RobotState, estimate_table, robot_state
 
 
 @dataclass
@@ -30,6 +32,7 @@ class _Inputs:
     regions: dict
     cloud: np.ndarray
     names: dict
+    robot: RobotState
 
     def geometry(self) -> tuple:
         """(task, tool, target, grasp region, tool function region, target function region): the leading
@@ -68,8 +71,19 @@ def _inputs(ctx, state: State) -> _Inputs | str:
     others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
     cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
     cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    robot = state.request.get("robot")
+    estimate = None
+    if (robot or {}).get("table") == "estimate":
+        objects = np.logical_or.reduce(obs.masks)
+        R, t = T[:3, :3], T[:3, 3]
+        estimate = estimate_table(
+            obs.points[~objects] @ R.T + t, obs.normals[~objects] @ R.T, obs.points[objects] @ R.T + t
+        )
+    rs = robot_state(robot, estimate)
+    if isinstance(rs, str):
+        return rs
     names = {"tool": sel.tool, "grasp_part": sel.grasp_part, "function_part": sel.function_part}
-    return _Inputs(task, world_mesh("tool"), world_mesh("target"), geo, cloud[::4], names)
+    return _Inputs(task, world_mesh("tool"), world_mesh("target"), geo, cloud[::4], names, rs)
 
 
 def feasibility(ctx, state: State, item: str | None) -> dict:
@@ -81,7 +95,13 @@ def feasibility(ctx, state: State, item: str | None) -> dict:
     inp = _inputs(ctx, state)
     if isinstance(inp, str):
         return FeasibilityOut(feasible=None, reason=f"not checked: {inp}").dump()
-    v = check_feasibility(*inp.geometry(), inp.names, point_cloud=inp.cloud)
+    v = check_feasibility(
+        *inp.geometry(),
+        inp.names,
+        point_cloud=inp.cloud,
+        start_q=inp.robot.start_q,
+        table_z=inp.robot.table_z,
+    )
     stored = ctx.artifacts.put_arrays(**grasps_to_arrays(v.grasps)) if v.grasps else None
     return FeasibilityOut(
         feasible=v.feasible, code=v.code, reason=v.reason, checks=v.checks, grasps=stored
@@ -115,6 +135,8 @@ def plan(ctx, state: State, item: str | None) -> dict:
         point_cloud=inp.cloud,
         first_attempt=first,
         grasps=grasps,
+        start_q=inp.robot.start_q,
+        table_z=inp.robot.table_z,
     )
     warnings = [] if out.success else [f"planning failed: {out.failure}"]
-    return PlanOut(plan=out.to_dict(), warnings=warnings).dump()
+    return PlanOut(plan={**out.to_dict(), "robot": inp.robot.describe()}, warnings=warnings).dump()

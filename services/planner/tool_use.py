@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from services.common.geometry import pose_out
 from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory
 from services.planner.config import KeyPoseSettings, MotionSettings
@@ -32,22 +33,30 @@ class PlanOutput:
     failure: str | None = None
 
     def to_dict(self) -> dict:
+        """JSON-safe. Hand poses (``panda_hand``) are in the base frame, each as ``T_world_ee`` (row-major
+        4×4) and as ``pose`` (frame name, position, quaternion xyzw); ``steps`` interleaves the trajectory's
+        segments with the gripper commands a robot executes between them."""
         traj = self.motion.trajectory if self.motion and self.motion.trajectory else None
         return {
             "task": self.task,
             "success": self.success,
             "failure": self.failure,
+            "frame": "base",
             "key_poses": self.key_poses,
             "grasp": None
             if self.grasp is None
             else {
                 "T_world_ee": self.grasp.T_world_ee.tolist(),
+                "pose": pose_out(self.grasp.T_world_ee, "base"),
                 "width": self.grasp.width,
                 "opening": self.grasp.opening,
                 "score": self.grasp.score,
             },
-            "ee_poses": [{"name": n, "T_world_ee": T.tolist()} for n, T in self.ee_poses],
+            "ee_poses": [
+                {"name": n, "T_world_ee": T.tolist(), "pose": pose_out(T, "base")} for n, T in self.ee_poses
+            ],
             "trajectory": None if traj is None else traj.to_dict(),
+            "steps": [] if traj is None or self.grasp is None else steps(traj, self.grasp),
             "attempt_failures": [] if self.motion is None else self.motion.failures,
             "n_grasps": self.n_grasps,
             "timings": self.timings,
@@ -63,6 +72,7 @@ def plan_tool_use(
     target_fn: RegionGeometry,
     obstacles: list[trimesh.Trimesh] | None = None,
     start_q: np.ndarray = HOME,
+    table_z: float = 0.0,
     settings: KeyPoseSettings | None = None,
     sampler: GraspSampler | None = None,
     motion: MotionSettings | None = None,
@@ -74,8 +84,9 @@ def plan_tool_use(
 ) -> PlanOutput:
     """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target.
     ``first_attempt``: the (grasp, key-pose variant) pair to try first (see ``PandaPlanner.plan``);
-    ``grasps``: ranked grasps already sampled on these inputs (the feasibility check's), else sampled here."""
-    s = settings or KeyPoseSettings()
+    ``grasps``: ranked grasps already sampled on these inputs (the feasibility check's), else sampled here.
+    ``start_q``: the arm's start (7 or 9 joint positions, rad); ``table_z``: the table top's height (m)."""
+    s = (settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
     obstacles = obstacles or []
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     t0 = time.perf_counter()
@@ -83,7 +94,9 @@ def plan_tool_use(
     t1 = time.perf_counter()
     if grasps is None:
         sampler = sampler or AntipodalSampler()
-        grasps = sampler.sample(tool, grasp_region.points, grasp_region.normals, [target, *obstacles])
+        grasps = sampler.sample(
+            tool, grasp_region.points, grasp_region.normals, [target, *obstacles], table_height=table_z
+        )
     t2 = time.perf_counter()
     timings = {"key_poses": t1 - t0, "grasps": t2 - t1}
     if not grasps:
@@ -116,6 +129,7 @@ def plan_tool_use(
             T_hand_tool=np.linalg.inv(grasp.T_world_ee),
             allow_tool_with=("target",),
             interaction_from=inter,
+            table_z=table_z,
             finger=grasp.opening,
         )
         return (
@@ -132,6 +146,7 @@ def plan_tool_use(
         point_cloud=point_cloud,
         validator=recheck,
         first=first_attempt,
+        table_z=table_z,
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
@@ -140,6 +155,18 @@ def plan_tool_use(
     return PlanOutput(
         task, res.success, _kp(plan), res.grasp, res.ee_poses, res, len(grasps), timings, failure
     )
+
+
+def steps(traj, grasp: Grasp) -> list[dict]:
+    """What a robot executes, in order: ``move`` (a trajectory segment: waypoint indices [start, end)) and
+    ``gripper`` commands (``open`` to ``width`` m before the pre-grasp; ``close`` on the tool after the
+    grasp segment, ``width`` = the tool's width between the contacts, m)."""
+    out: list[dict] = [{"type": "gripper", "command": "open", "width": round(2 * grasp.opening, 4)}]
+    for name, a, b in traj.segments:
+        out.append({"type": "move", "segment": name, "start": a, "end": b})
+        if name == "grasp":
+            out.append({"type": "gripper", "command": "close", "width": round(float(grasp.width), 4)})
+    return out
 
 
 def _kp(plan) -> list[dict]:

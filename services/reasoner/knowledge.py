@@ -362,14 +362,18 @@ def find_target(instruction: str, names: list[str]) -> str:
 
 
 def select(
-    instruction: str, candidates: list[Candidate], exclude: Collection[str] = frozenset()
+    instruction: str,
+    candidates: list[Candidate],
+    exclude: Collection[str] = frozenset(),
+    task: str | None = None,
 ) -> Selection:
     """Choose target, tool and parts for ``instruction`` among ``candidates``; tools named in ``exclude``
-    (earlier attempts that failed) are not chosen again. Raises ``NoToolLeftError`` when none is left."""
+    (earlier attempts that failed) are not chosen again; ``task`` (one of ``TASK_ORDER`` or "other")
+    overrides the task the instruction names. Raises ``NoToolLeftError`` when none is left."""
     if len(candidates) < 2:
         raise ValueError("need at least a target and one other object")
     names = [c.name for c in candidates]
-    task = task_type(instruction)
+    task = task or task_type(instruction)
     target = next(c for c in candidates if c.name == find_target(instruction, names))
     scored = []
     for c in candidates:

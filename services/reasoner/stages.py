@@ -16,6 +16,7 @@ from services.common.stage_io import (
     State,
     previous_attempts,
 )
+from services.common.vocab import coarse_task
 from services.reasoner.backends.base import Reasoner
 from services.reasoner.config import ReasonerSettings
 from services.reasoner.parsing import Rejected
@@ -77,7 +78,11 @@ def select(ctx, state: State, item: str | None) -> dict:
     ]
     try:
         sel = r.select(
-            load_observation(ctx.artifacts, state), instruction, {n: parts[n] for n in order}, rejected
+            load_observation(ctx.artifacts, state),
+            instruction,
+            {n: parts[n] for n in order},
+            rejected,
+            task_type=state.request.get("task_type"),
         )
     except Exception as exc:
         if not rejected:
@@ -87,7 +92,7 @@ def select(ctx, state: State, item: str | None) -> dict:
     record = SelectionRecord(**sel.model_dump())
     warnings = []
     hint = state.request.get("task_type")
-    if hint and hint != sel.task_type:
+    if hint and coarse_task(hint) != sel.task_type:
         warnings.append(f"task type {hint!r} given by the client overrides the reasoner's {sel.task_type!r}")
-        record.task_type = hint
+        record.task_type = coarse_task(hint)
     return SelectOut(selection=record, instruction=instruction, backend=cfg.label, warnings=warnings).dump()

@@ -83,6 +83,15 @@ def test_scene_tasks_match_the_scene_kit():
     assert tuple(TASKS) == SCENE_TASKS
 
 
+def test_task_type_accepts_every_task_the_reasoner_knows():
+    from typing import get_args
+
+    from services.common.vocab import KNOWN_TASKS, TaskHint
+    from services.reasoner.knowledge import TASK_ORDER
+
+    assert get_args(TaskHint) == KNOWN_TASKS and set(TASK_ORDER) | {"other"} == set(KNOWN_TASKS)
+
+
 BAD_JSON = [
     ({"scene": {"task": "juggle"}}, 422, "unknown task"),
     ({"scene": {"task": "cut", "seed": -1}}, 422, "seed"),
@@ -110,6 +119,17 @@ BAD_JSON = [
     (_obs(pose=[[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]), 422, "T_world_camera"),
     ({**_obs(), "options": {"reconstructor": "oracle"}}, 422, "oracle needs a scene-kit scene"),
     (_obs(), 501, "images need a VLM"),
+    # the robot's state
+    ({"scene": {"task": "cut"}, "robot": {"joints": [0.0] * 6}}, 422, "robot.joints"),
+    ({"scene": {"task": "cut"}, "robot": {"joints": [0, 0, 0, 0.5, 0, 1, 0]}}, 422, "panda_joint4 = 0.5000"),
+    ({"scene": {"task": "cut"}, "robot": {"joints": [0, 0, 0, -1, 0, 1, float("nan")]}}, 422, "joints"),
+    ({"scene": {"task": "cut"}, "robot": {"gripper_width": 0.2}}, 422, "gripper_width"),
+    ({"scene": {"task": "cut"}, "robot": {"table": "guess"}}, 422, "robot.table"),
+    ({"scene": {"task": "cut"}, "robot": {"table": 3.0}}, 422, "robot.table"),
+    ({"scene": {"task": "cut"}, "robot": {"base": [0, 0, 0]}}, 422, "base"),
+    ({**_obs(), "robot": {"table": "estimate"}}, 422, "'estimate' needs T_world_camera"),
+    # millimetres sent as float metres
+    (_obs(depth=_npy(np.full((48, 64), 700.0, np.float32))), 422, "looks like millimetres"),
 ]
 
 

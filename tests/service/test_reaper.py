@@ -22,7 +22,9 @@ BODY = {
 
 
 def _gateway(env: dict, **kw) -> TestClient:
-    s = Settings(broker_url=env["GROW2_BROKER_URL"], artifacts_dir=env["GROW2_ARTIFACTS_DIR"], **LIMITS, **kw)
+    s = Settings(
+        broker_url=env["GROW2_BROKER_URL"], artifacts_dir=env["GROW2_ARTIFACTS_DIR"], **{**LIMITS, **kw}
+    )
     return TestClient(create_app(s))
 
 
@@ -47,14 +49,17 @@ def _events(client, job_id):
 
 
 def test_a_killed_workers_task_is_re_sent_when_its_lease_expires(service_env, workers):
-    """SIGKILL the grounder worker during ``register``: the reaper re-sends it after one lease (3 s here),
-    long before the broker would redeliver it (the visibility timeout, 60 s here)."""
-    env = {**service_env, "GROW2_LEASE": "3"}
+    """SIGKILL the grounder worker during ``register``: the reaper re-sends it after one lease (3 s here).
+
+    The broker's own redelivery (the visibility timeout) is set to 900 s, far beyond the test's waits, so a job
+    that succeeds was recovered by the reaper and by nothing else, however loaded the machine is (a wall-clock
+    bound here once failed CI on a busy runner: 46 s against 45)."""
+    env = {**service_env, "GROW2_LEASE": "3", "GROW2_VISIBILITY_TIMEOUT": "900"}
     workers.env = env
     workers.start("reasoner,segmenter,simulator,reconstructor,planner", "a")
     victim = workers.start("grounder", "victim")
     workers.wait_ready(["simulator", "grounder"])
-    client = _gateway(env, lease=3.0, reaper_interval=0.5, max_resends=3)
+    client = _gateway(env, lease=3.0, reaper_interval=0.5, max_resends=3, visibility_timeout=900)
     try:
         # The classical reconstructor and 32 views make ``register`` last long enough to be interrupted.
         body = {"scene": BODY["scene"], "options": {"plan": False, "n_views": 32}}
@@ -69,11 +74,11 @@ def test_a_killed_workers_task_is_re_sent_when_its_lease_expires(service_env, wo
         workers.kill(victim)
         t_kill = time.time()
         workers.start("grounder", "replacement")
-        job = _wait(client, job_id, 120)
+        job = _wait(client, job_id, 300)
     finally:
         client.app.state.gateway.close()
     assert job["status"] == "succeeded", job["error"]
-    assert time.time() - t_kill < 45  # recovered by the reaper, not by the 60 s visibility timeout
+    assert time.time() - t_kill < 900  # so not the broker's redelivery
     r = redis.Redis.from_url(env["GROW2_BROKER_URL"])
     assert int(r.hget(f"grow2:job:{job_id}", "resends") or 0) >= 1
     finals = [e for e in _events(client, job_id) if e["type"] == "job" and e.get("status") == "succeeded"]
@@ -85,8 +90,10 @@ def test_a_job_no_worker_serves_fails_with_a_reason_within_the_leases(service_en
     t0 = time.time()
     job_id = client.post("/v1/jobs", json=BODY).json()["id"]
     try:
-        job = _wait(client, job_id, 30)
+        job = _wait(client, job_id, 60)
     finally:
         client.app.state.gateway.close()
     assert job["status"] == "failed" and "no live worker for queue 'simulator'" in job["error"], job
-    assert time.time() - t0 < 5  # one lease (1 s) and a reaper round or two
+    # One lease (1 s) and a reaper round or two; the bound is loose for loaded CI runners, and still far
+    # below the visibility timeout (60 s) after which the broker alone would have redelivered.
+    assert time.time() - t0 < 30

@@ -67,7 +67,7 @@ def lift(
     dist = s.insert_distance
     if sv[2] < -0.5:  # entering from above: the tip stops ``table_clearance`` above the table
         tip_z = float((c - s.insert_offset * sv)[2])
-        dist = min(dist, max(0.0, (tip_z - s.table_clearance) / -sv[2]))
+        dist = min(dist, max(0.0, (tip_z - s.table_z - s.table_clearance) / -sv[2]))
     post = shift(pre, dist * sv)
     up = shift(post, s.lift_height * UP)
     con = {"insertion_vector": (R @ u).tolist(), "socket_vector": sv.tolist()}

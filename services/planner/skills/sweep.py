@@ -58,8 +58,8 @@ def sweep(
     pre = motion(R, cA, p + (s.sweep_offset - reach) * ns)
     if tool_points is not None:  # the whole tool slides over the table, never into it
         low = float((tool_points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
-        if low < s.table_clearance:
-            pre = shift(pre, (s.table_clearance - low) * UP)
+        if low < s.table_z + s.table_clearance:
+            pre = shift(pre, (s.table_z + s.table_clearance - low) * UP)
     post = shift(pre, s.sweep_distance * d)
     con = {
         "tool_normal": (R @ nA).tolist(),

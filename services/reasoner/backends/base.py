@@ -36,7 +36,9 @@ class Reasoner(Protocol):
         instruction: str,
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
+        task_type: str | None = None,
     ) -> Selection:
         """Tool, target and parts for ``instruction`` among the candidates ``parts`` (name → part names),
-        never one of the ``rejected`` choices of earlier attempts (the closed loop feeds their reasons)."""
+        never one of the ``rejected`` choices of earlier attempts (the closed loop feeds their reasons).
+        ``task_type``: the client's task (one of ``KNOWN_TASKS``), else the instruction says it."""
         ...

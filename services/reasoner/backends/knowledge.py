@@ -40,6 +40,7 @@ class KnowledgeReasoner:
         instruction: str,
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
+        task_type: str | None = None,
     ) -> Selection:
         """The best-scoring tool; a tool of a rejected attempt is excluded and the next best taken."""
         pm, nrm = obs.points, obs.normals
@@ -47,4 +48,4 @@ class KnowledgeReasoner:
         for n in parts:
             m = obs.mask(n)
             cands.append(knowledge.Candidate(n, parts[n], pm[m], nrm[m]))
-        return knowledge.select(instruction, cands, exclude={r.tool for r in rejected})
+        return knowledge.select(instruction, cands, exclude={r.tool for r in rejected}, task=task_type)

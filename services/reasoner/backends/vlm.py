@@ -45,5 +45,8 @@ class VLMReasoner:
         instruction: str,
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
+        task_type: str | None = None,
     ) -> Selection:
-        return questions.select_tool(self.chat, obs.png, instruction, parts, self.max_reasks, rejected)
+        return questions.select_tool(
+            self.chat, obs.png, instruction, parts, self.max_reasks, rejected, task_type
+        )

@@ -150,6 +150,13 @@ class GroundOptions(BaseModel):
     )
     seed: int = Field(0, ge=0, le=2**31 - 1)
     points_per_region: int = Field(256, ge=0, le=20000, description="region points inlined in the result")
+    region_voxel: float = Field(
+        0.002,
+        ge=0.0,
+        le=0.02,
+        description="region density, m: at most one stored point per cube of this size (the planner and "
+        "the .npz/PLY downloads use them; centroid, OBB and area are of every point); 0 = every point",
+    )
     masks: bool = Field(True, description="include per-object RLE masks")
     simulate: bool = Field(
         False, description="scene-kit scenes: execute the plan in SAPIEN physics and check the task"

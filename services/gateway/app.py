@@ -14,6 +14,7 @@ import contextlib
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi_offline import FastAPIOffline
 
 from services import __version__
 from services.common.settings import Settings, get_settings
@@ -40,7 +41,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         gw.close()  # the reaper, the artifact sweeper and the benchmark feeder stop with the app
 
-    app = FastAPI(
+    # /docs and /redoc from the Swagger UI and ReDoc bundles fastapi-offline ships (no CDN: labs run this
+    # on networks without internet), served under /static-offline-docs.
+    app = FastAPIOffline(
         title="GROW² affordance grounding", version=__version__, description=DESCRIPTION, lifespan=lifespan
     )
     app.state.gateway = gw

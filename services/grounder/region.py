@@ -38,6 +38,35 @@ class Region:
         self.obb_world = self.obb.transformed(T_world_camera)
         return self
 
+    def thinned(self, voxel: float) -> Region:
+        """The same region with at most one point per ``voxel`` m cube (the point nearest the cube's mean,
+        with its normal; camera frame): a bounded density for storage and planning. The summary (centroid,
+        OBB, area, triangles) stays that of every point; ``stats['points_dense']`` says how many there were.
+        ``voxel`` ≤ 0 leaves the region as it is."""
+        n = len(self.points)
+        if voxel <= 0 or n == 0:
+            return self
+        key = np.floor(self.points / voxel).astype(np.int64)
+        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        inv = inv.ravel()
+        mean = np.zeros((len(counts), 3))
+        np.add.at(mean, inv, self.points)
+        mean /= counts[:, None]
+        d = np.linalg.norm(self.points - mean[inv], axis=1)
+        order = np.lexsort((d, inv))  # by voxel, nearest to its mean first
+        first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+        keep = np.sort(first)
+        out = Region(
+            self.points[keep],
+            self.normals[keep],
+            self.triangle_ids,
+            self.centroid,
+            self.obb,
+            self.area,
+            {**self.stats, "points_dense": n, "voxel_m": voxel},
+        )
+        return out
+
     def mean_normal(self) -> np.ndarray:
         n = self.normals.mean(axis=0)
         return n / max(np.linalg.norm(n), 1e-12)

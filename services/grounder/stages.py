@@ -84,6 +84,7 @@ def fuse(ctx, state: State, item: str | None) -> dict:
             renderer, Intrinsics(**reg.intrinsics), poses, views["depth"], views["triangle"], views["bary"]
         )
         region = fuse_masks(renderer, result, masks)
+    region = region.thinned(float(state.options.get("region_voxel", 0.0)))
     T = observation_record(state).T_world_camera
     if T is not None:
         region.with_world(np.asarray(T, dtype=np.float64))

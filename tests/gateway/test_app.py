@@ -395,3 +395,14 @@ def test_an_unwritable_artifact_store_makes_the_gateway_unready_not_broken(tmp_p
     assert r.status_code == 503 and "artifact store not writable" in r.json()["detail"]
     r = c.post("/v1/batches/archive", files={"archive": ("a.tar", b"garbage")})
     assert r.status_code == 422  # checked before anything is stored
+
+
+def test_docs_and_redoc_work_without_internet(client):
+    """The pages load their scripts from the gateway itself, never from a CDN."""
+    for page, script in (("/docs", "swagger-ui-bundle.js"), ("/redoc", "redoc.standalone.js")):
+        html = client.get(page)
+        assert html.status_code == 200 and f"/static-offline-docs/{script}" in html.text
+        assert "cdn.jsdelivr" not in html.text and "unpkg" not in html.text
+        js = client.get(f"/static-offline-docs/{script}")
+        assert js.status_code == 200 and len(js.content) > 100_000
+    assert client.get("/openapi.json").json()["info"]["title"].startswith("GROW")

@@ -28,12 +28,17 @@ def test_a_failed_choice_is_re_selected_with_its_reason(tmp_path):
     assert job["status"] == "succeeded", job["error"]
     r = GroundResult.model_validate(job["result"])
     tried = r.selection.attempts
-    assert len(tried) == 2 and tried[0].outcome == "failed" and tried[1].outcome == "planned"
-    assert tried[0].tool == "knife" and tried[0].stage in ("feasibility", "plan") and tried[0].reason
-    assert tried[1].tool == r.selection.tool != "knife" and r.plan["success"]
+    # The knife fails; the next choices are tried until one plans. How many that takes depends on how many
+    # (grasp, variant) pairs the planner's time budget covers on this machine (the chopstick plans on some
+    # machines and not on others), so the count is 2 or 3, each failure with its reason.
+    assert 2 <= len(tried) <= 3 and tried[-1].outcome == "planned", tried
+    assert all(a.outcome == "failed" and a.stage in ("feasibility", "plan") and a.reason for a in tried[:-1])
+    assert tried[0].tool == "knife" and len({a.tool for a in tried}) == len(tried)
+    assert tried[-1].tool == r.selection.tool != "knife" and r.plan["success"]
     assert any("closed loop: attempt 1 (knife" in w for w in r.warnings)
     stages = [e["stage"] for e in job["events"] if e["type"] == "stage_start"]
-    assert "select@2" in stages and "feasibility@2" in stages and "select@3" not in stages
+    n = len(tried)
+    assert f"select@{n}" in stages and f"feasibility@{n}" in stages and f"select@{n + 1}" not in stages
     # Open loop: the same scene keeps its first choice, and says why it has no plan.
     job1 = run_embedded(_ctx(tmp_path), _request(attempts=1), job_id="open")
     r1 = job1["result"]

@@ -85,3 +85,16 @@ def test_target_by_name_or_plural_and_deterministic_choice():
 def test_needs_two_objects():
     with pytest.raises(ValueError):
         select("cut the cake", [_cand("cake", (0.1, 0.1, 0.1))])
+
+
+def test_a_given_task_type_steers_the_choice_when_the_instruction_names_no_task():
+    cands = [
+        _cand("cake", (0.16, 0.16, 0.08)),
+        _cand("knife", (0.24, 0.02, 0.01)),
+        _cand("ladle", (0.28, 0.08, 0.06)),
+    ]
+    assert select("do something with the cake", cands).task_type == "other"
+    s = select("do something with the cake", cands, task="cut")
+    assert (s.tool, s.function_part, s.task_type) == ("knife", "blade", "cut")
+    s = select("do something with the cake", cands, task="scoop")  # unplanned: reported as "other"
+    assert (s.tool, s.function_part, s.task_type) == ("ladle", "bowl", "other")

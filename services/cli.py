@@ -225,6 +225,16 @@ def ground(
             "(relative to the JSON file; non-zero = object) or RLE. Then no VLM or SAM3 is needed."
         ),
     ] = None,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            help="The robot's state as JSON or a JSON file: {joints: [7 rad], gripper_width, table: z m or "
+            "'estimate'} (default: home, table at z = 0)."
+        ),
+    ] = None,
+    task_type: Annotated[
+        str | None, typer.Option(help="The task when the instruction leaves it open (pound, cut, scoop, …).")
+    ] = None,
     task: Annotated[str | None, typer.Option(help="Or a scene-kit scene: its task type.")] = None,
     seed: Annotated[int, typer.Option(help="Scene-kit seed (with --task).")] = 0,
     occlusion: Annotated[float, typer.Option(help="Scene-kit occlusion (with --task).")] = 0.0,
@@ -274,6 +284,10 @@ def ground(
             "instruction": instruction,
             "options": options,
         }
+    if robot is not None:
+        body["robot"] = load_json(robot, "robot")
+    if task_type is not None:
+        body["task_type"] = task_type
     from services.client import ClientError, Grow2Client
 
     if server is None:

@@ -94,3 +94,13 @@ def test_ground_own_image_with_an_objects_file(tmp_path, scene_dir):
     (tmp_path / "objects.json").write_text(json.dumps(objects))
     r = runner.invoke(app, [*base, "--objects", str(tmp_path / "objects.json")])
     assert r.exit_code != 0 and "no such file" in r.output and "Traceback" not in r.output
+
+
+def test_ground_refuses_a_robot_state_outside_the_joint_limits_in_one_line(tmp_path):
+    bad = json.dumps({"joints": [0, 0, 0, 0.5, 0, 1, 0]})
+    r = runner.invoke(app, ["ground", "--task", "cut", "--robot", bad, "--out", str(tmp_path / "r.json")])
+    assert r.exit_code != 0 and "panda_joint4" in r.output and "Traceback" not in r.output, r.output
+    r = runner.invoke(
+        app, ["ground", "--task", "cut", "--robot", "{not json", "--out", str(tmp_path / "r.json")]
+    )
+    assert r.exit_code != 0 and "invalid robot" in r.output

@@ -88,10 +88,12 @@ class Grow2Client:
         instruction: str,
         T_world_camera: np.ndarray | None = None,
         task_type: str | None = None,
+        robot: dict | None = None,
         **options: Any,
     ) -> dict:
-        """The JSON body for an RGB-D observation (images as base64)."""
-        return {
+        """The JSON body for an RGB-D observation (images as base64). ``T_world_camera`` (4, 4): the camera in
+        the robot's base frame; ``robot``: ``{joints: [7 rad], gripper_width: m, table: z m or 'estimate'}``."""
+        body = {
             "observation": {
                 "rgb": base64.b64encode(encode_rgb(rgb)).decode(),
                 "depth": base64.b64encode(encode_depth(depth)).decode(),
@@ -102,6 +104,9 @@ class Grow2Client:
             "task_type": task_type,
             "options": options,
         }
+        if robot is not None:
+            body["robot"] = dict(robot)
+        return body
 
     def submit(self, body: dict) -> JobOut:
         """POST /v1/jobs (returns at once)."""
@@ -152,11 +157,13 @@ class Grow2Client:
         T_world_camera: np.ndarray | None = None,
         task_type: str | None = None,
         wait: float = 60.0,
+        robot: dict | None = None,
         **options: Any,
     ) -> JobOut:
-        """Ground an instruction on one RGB-D image (depth uint16 mm or float m); blocks until the result."""
+        """Ground an instruction on one RGB-D image (depth uint16 mm or float m); blocks until the result.
+        ``robot``: the start joints and table height (see ``observation_body``)."""
         body = self.observation_body(
-            rgb, depth, intrinsics, instruction, T_world_camera, task_type, **options
+            rgb, depth, intrinsics, instruction, T_world_camera, task_type, robot, **options
         )
         return self._ground(body, wait)
 

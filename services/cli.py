@@ -382,8 +382,9 @@ def demo(
     write result.json, overlay.png, view.html and the scene folder."""
     from services.common.schemas import GroundRequest
     from services.common.settings import Settings
-    from services.pipeline.report import arrays_from_artifacts, html_view, overlay_png
+    from services.pipeline.report import arrays_from_artifacts, overlay_png
     from services.pipeline.runner import context_for, run_embedded
+    from services.pipeline.viewer import write_viewer
     from services.simulator.io import write_scene
     from services.simulator.scene import sample_scene
 
@@ -407,7 +408,7 @@ def demo(
     (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
     figures = {**result, "_arrays": arrays_from_artifacts(result, ctx.artifacts)}
     overlay_png(figures, out / "overlay.png")
-    html_view(figures, out / "view.html")
+    write_viewer(result, ctx.artifacts, out / "view.html")
     sel = result["selection"]
     typer.echo(
         f"{result['instruction']!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "

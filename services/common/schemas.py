@@ -327,11 +327,17 @@ class RegistrationOut(BaseModel):
 
 
 class MeshOut(BaseModel):
+    """Artifact ids of the registered mesh: ``ply`` / ``glb`` in the camera frame, ``*_world`` in the base
+    frame (with a camera pose). PLY keeps the frame's axes; GLB is turned to glTF's y-up (base z → y;
+    camera −y → y) so standard viewers show it upright."""
+
     object: str
     backend: str
     faces: int
     ply: str
     glb: str
+    ply_world: str | None = None
+    glb_world: str | None = None
 
 
 FRAMES = {

@@ -256,6 +256,8 @@ class RegisterOut(StageOut):
     mesh: str
     mesh_ply: str
     mesh_glb: str
+    mesh_ply_world: str | None = None
+    mesh_glb_world: str | None = None
     views: str
     poses: list[list[list[float]]]
     intrinsics: dict[str, Any]

@@ -19,7 +19,17 @@ def points_ply(points: np.ndarray, normals: np.ndarray | None = None) -> bytes:
     return header.encode() + np.ascontiguousarray(data, dtype="<f4").tobytes()
 
 
-def mesh_files(vertices: np.ndarray, faces: np.ndarray) -> dict[str, bytes]:
-    """{"ply": bytes, "glb": bytes} of a triangle mesh (metres, the frame it is given in)."""
-    m = trimesh.Trimesh(np.asarray(vertices), np.asarray(faces), process=False)
-    return {"ply": m.export(file_type="ply"), "glb": m.export(file_type="glb")}
+# glTF is y-up: the base frame's z (up) becomes glTF's y; the camera frame's −y (up in the image) does.
+GLTF_FROM_BASE = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])
+GLTF_FROM_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def mesh_files(vertices: np.ndarray, faces: np.ndarray, frame: str = "camera") -> dict[str, bytes]:
+    """{"ply": bytes, "glb": bytes} of a triangle mesh in ``frame`` (``camera`` or ``base``), metres. The PLY
+    keeps the frame's axes; the GLB is turned to glTF's y-up (``GLTF_FROM_BASE`` / ``GLTF_FROM_CAMERA``) so
+    standard viewers show it upright."""
+    v = np.asarray(vertices, dtype=np.float64)
+    m = trimesh.Trimesh(v, np.asarray(faces), process=False)
+    G = GLTF_FROM_BASE if frame == "base" else GLTF_FROM_CAMERA
+    g = trimesh.Trimesh(v @ G[:3, :3].T, np.asarray(faces), process=False)
+    return {"ply": m.export(file_type="ply"), "glb": g.export(file_type="glb")}

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.common.camera import Intrinsics, invert
+from services.common.camera import Intrinsics, invert, transform_points
 from services.common.observation import load_observation, observation_record
 from services.common.stage_io import FuseOut, ReconstructOut, RegisterOut, SegmentPartsOut, State
 from services.grounder.config import PROFILES, ViewSettings
@@ -44,6 +44,13 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
         rgb=r.rgb, depth=r.depth, triangle=r.triangle, bary=r.bary, poses=np.stack(mv.poses)
     )
     files = mesh_files(v, f)
+    world = {}
+    if obs.T_world_camera is not None:
+        wf = mesh_files(transform_points(obs.T_world_camera, v), f, frame="base")
+        world = {
+            "mesh_ply_world": ctx.artifacts.put(wf["ply"], "application/x-ply"),
+            "mesh_glb_world": ctx.artifacts.put(wf["glb"], "model/gltf-binary"),
+        }
     return RegisterOut(
         object=rec.object,
         registration=reg.to_dict(),
@@ -54,6 +61,7 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
         poses=[p.tolist() for p in mv.poses],
         intrinsics=mv.intrinsics.model_dump(),
         warnings=warnings,
+        **world,
     ).dump()
 
 
@@ -84,6 +92,7 @@ def fuse(ctx, state: State, item: str | None) -> dict:
             renderer, Intrinsics(**reg.intrinsics), poses, views["depth"], views["triangle"], views["bary"]
         )
         region = fuse_masks(renderer, result, masks)
+    normal = region.mean_normal()  # of every point, like the centroid, OBB and area
     region = region.thinned(float(state.options.get("region_voxel", 0.0)))
     T = observation_record(state).T_world_camera
     if T is not None:
@@ -102,17 +111,17 @@ def fuse(ctx, state: State, item: str | None) -> dict:
         "area_m2": region.area,
         "centroid_camera": region.centroid.tolist(),
         "obb_camera": region.obb.to_dict(),
-        "mean_normal_camera": region.mean_normal().tolist(),
+        "mean_normal_camera": normal.tolist(),
         "stats": region.stats,
         "data": ctx.artifacts.put_arrays(**arrays),
         "ply_camera": ctx.artifacts.put(points_ply(region.points, region.normals), "application/x-ply"),
     }
     if region.points_world is not None:
-        n = region.normals_world.mean(axis=0)
+        Tw = np.asarray(T, dtype=np.float64)
         out |= {
-            "centroid_world": region.points_world.mean(axis=0).tolist(),
+            "centroid_world": (Tw[:3, :3] @ region.centroid + Tw[:3, 3]).tolist(),
             "obb_world": region.obb_world.to_dict(),
-            "mean_normal_world": (n / max(np.linalg.norm(n), 1e-12)).tolist(),
+            "mean_normal_world": (Tw[:3, :3] @ normal).tolist(),
             "ply_world": ctx.artifacts.put(
                 points_ply(region.points_world, region.normals_world), "application/x-ply"
             ),

@@ -1,8 +1,7 @@
-"""Figures of a grounding result: an overlay PNG and a self-contained HTML 3D view of regions and key poses."""
+"""Figures of a grounding result: the overlay PNG (the 3D page is ``services/pipeline/viewer.py``)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -13,20 +12,46 @@ from services.common.camera import project
 COLORS = {"tool_grasp": (40, 200, 80), "tool_function": (230, 60, 50), "target_function": (50, 120, 240)}
 
 
+def visible(points: np.ndarray, depth: np.ndarray, K, tolerance: float = 0.01) -> np.ndarray:
+    """Pixel coordinates (M, 2) int of the camera-frame ``points`` (N, 3) that the camera sees: inside the
+    image and not behind the observed ``depth`` (H, W) m by more than ``tolerance`` (pixels without depth
+    count as seen)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    p = p[p[:, 2] > 1e-6]
+    if len(p) == 0:
+        return np.zeros((0, 2), int)
+    uv = np.floor(project(K, p)).astype(int)
+    H, W = depth.shape
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
+    uv, p = uv[inside], p[inside]
+    d = depth[uv[:, 1], uv[:, 0]]
+    return uv[(d <= 0) | (p[:, 2] <= d + tolerance)]
+
+
 def overlay_png(result: dict, path: Path) -> None:
-    """RGB with the selected tool (orange) and target (cyan) masks and the three regions' points projected."""
+    """RGB with the selected tool (orange) and target (cyan) masks and the three regions' visible points (a
+    pixel two regions share is drawn in stripes of both colours, so coinciding grasp and function parts stay
+    distinguishable), with a legend."""
     a = result["_arrays"]
     img = a["rgb"].astype(np.float64)
-    for oid, col in ((a["tool_id"], (255, 160, 0)), (a["target_id"], (0, 220, 220))):
-        m = a["masks"][oid]
-        img[m] = 0.55 * img[m] + 0.45 * np.array(col)
+    masks = {"tool": (a["tool_id"], (255, 160, 0)), "target": (a["target_id"], (0, 220, 220))}
+    for oid, col in masks.values():
+        m = a["masks"].get(oid)
+        if m is not None:
+            img[m] = 0.55 * img[m] + 0.45 * np.array(col)
+    H, W = img.shape[:2]
+    hits = np.zeros((len(COLORS), H, W), bool)
+    keys = list(COLORS)
+    for key, region in a["regions"].items():
+        uv = visible(region.points, a["depth"], a["K"])
+        hits[keys.index(key), uv[:, 1], uv[:, 0]] = True
+    n = hits.sum(axis=0)
+    vv, uu = np.nonzero(n)
+    for v, u in zip(vv, uu, strict=True):
+        which = np.flatnonzero(hits[:, v, u])
+        img[v, u] = COLORS[keys[which[((u + v) // 2) % len(which)]]]
     out = Image.fromarray(np.clip(img, 0, 255).astype(np.uint8))
     draw = ImageDraw.Draw(out)
-    K = a["K"]
-    for key, region in a["regions"].items():
-        uv = project(K, region.points[:: max(1, len(region.points) // 1500)])
-        for u, v in uv:
-            draw.point((float(u), float(v)), fill=COLORS[key])
     sel = result["selection"]
     draw.rectangle((0, 0, out.width, 16), fill=(0, 0, 0))
     draw.text(
@@ -35,55 +60,20 @@ def overlay_png(result: dict, path: Path) -> None:
         f"{sel['function_part']}), target {sel['target']} ({sel['target_part']})",
         fill=(255, 255, 255),
     )
+    rows = [(f"tool: {sel['tool']}", masks["tool"][1]), (f"target: {sel['target']}", masks["target"][1])]
+    parts = {
+        "tool_grasp": sel["grasp_part"],
+        "tool_function": sel["function_part"],
+        "target_function": sel["target_part"],
+    }
+    rows += [(f"{k.replace('_', ' ')}: {parts[k]}", COLORS[k]) for k in keys if k in a["regions"]]
+    y0 = out.height - 6 - 14 * len(rows)
+    draw.rectangle((4, y0 - 4, 200, out.height - 4), fill=(255, 255, 255))
+    for i, (text, col) in enumerate(rows):
+        y = y0 + 14 * i
+        draw.rectangle((8, y + 2, 18, y + 12), fill=tuple(col))
+        draw.text((24, y + 1), text, fill=(0, 0, 0))
     out.save(path)
-
-
-_HTML = """<!doctype html><html><head><meta charset="utf-8"><title>GROW² result</title>
-<style>body{margin:0;font:13px sans-serif;background:#111;color:#ddd}#c{display:block}#l{position:absolute;top:8px;left:8px}</style>
-</head><body><div id="l"></div><canvas id="c"></canvas><script>
-const D = __DATA__;
-const c = document.getElementById('c'), g = c.getContext('2d');
-document.getElementById('l').innerHTML = D.title + '<br>' + D.legend.map(x => `<span style="color:${x[1]}">■</span> ${x[0]}`).join('<br>') + '<br>drag to rotate, wheel to zoom';
-let yaw = 0.6, pitch = 0.5, zoom = 1, drag = null;
-function resize(){ c.width = innerWidth; c.height = innerHeight; draw(); }
-function draw(){
-  g.fillStyle = '#111'; g.fillRect(0, 0, c.width, c.height);
-  const s = Math.min(c.width, c.height) * 1.4 * zoom, cy = Math.cos(yaw), sy = Math.sin(yaw), cp = Math.cos(pitch), sp = Math.sin(pitch);
-  const pts = [];
-  for (const set of D.sets) for (const p of set.p) {
-    const x = p[0] - D.center[0], y = p[1] - D.center[1], z = p[2] - D.center[2];
-    const X = cy * x - sy * y, Y = sy * x + cy * y, Zs = cp * z - sp * Y, depth = sp * z + cp * Y;
-    pts.push([c.width / 2 + s * X, c.height / 2 - s * Zs, depth, set.c, set.r]);
-  }
-  pts.sort((a, b) => b[2] - a[2]);
-  for (const p of pts) { g.fillStyle = p[3]; g.fillRect(p[0], p[1], p[4], p[4]); }
-}
-c.onmousedown = e => drag = [e.clientX, e.clientY]; onmouseup = () => drag = null;
-onmousemove = e => { if (!drag) return; yaw += (e.clientX - drag[0]) * 0.01; pitch += (e.clientY - drag[1]) * 0.01; drag = [e.clientX, e.clientY]; draw(); };
-c.onwheel = e => { zoom *= e.deltaY < 0 ? 1.1 : 0.9; draw(); e.preventDefault(); };
-onresize = resize; resize();
-</script></body></html>"""
-
-
-def html_view(result: dict, path: Path) -> None:
-    """Self-contained HTML (no network): region points in world, key-pose tool positions as markers."""
-    a = result["_arrays"]
-    sets, legend = [], []
-    for key, region in a["regions"].items():
-        pts = region.points_world[:: max(1, len(region.points_world) // 3000)]
-        col = "rgb({},{},{})".format(*COLORS[key])
-        sets.append({"p": np.round(pts, 4).tolist(), "c": col, "r": 2})
-        legend.append([key.replace("_", " "), col])
-    plan = result.get("plan") or {}
-    for kp in plan.get("ee_poses", []):
-        T = np.array(kp["T_world_ee"])
-        tcp = T[:3, :3] @ [0, 0, 0.105] + T[:3, 3]
-        sets.append({"p": [np.round(tcp, 4).tolist()], "c": "#ffd400", "r": 7})
-    if plan.get("ee_poses"):
-        legend.append(["key poses (grasp point)", "#ffd400"])
-    allp = np.concatenate([np.array(s["p"]) for s in sets]) if sets else np.zeros((1, 3))
-    data = {"sets": sets, "legend": legend, "center": allp.mean(0).tolist(), "title": result["instruction"]}
-    path.write_text(_HTML.replace("__DATA__", json.dumps(data)))
 
 
 def arrays_from_artifacts(result: dict, artifacts) -> dict:
@@ -95,12 +85,14 @@ def arrays_from_artifacts(result: dict, artifacts) -> dict:
 
     obs = result["observation"]
     sel = result["selection"]
+    images = artifacts.get_arrays(obs["arrays"])
     regions = {}
     for key, r in result["regions"].items():
         a = artifacts.get_arrays(r["artifacts"]["data"])
         regions[key] = SimpleNamespace(points=a["points"], points_world=a.get("points_world", a["points"]))
     return {
-        "rgb": artifacts.get_arrays(obs["arrays"])["rgb"],
+        "rgb": images["rgb"],
+        "depth": images["depth"],
         "masks": {n: rle_decode(o["rle"]) for n, o in result["objects"].items() if o.get("rle")},
         "tool_id": sel["tool"],
         "target_id": sel["target"],

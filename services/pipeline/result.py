@@ -87,6 +87,8 @@ def assemble(ctx, state: State, events: list[dict]) -> dict[str, Any]:
             "faces": recon[role].faces,
             "ply": r.mesh_ply,
             "glb": r.mesh_glb,
+            "ply_world": r.mesh_ply_world,
+            "glb_world": r.mesh_glb_world,
         }
         for role, r in reg.items()
     }

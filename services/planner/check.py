@@ -3,7 +3,6 @@ FCL collision tests (python-fcl via trimesh) of every link, the attached tool an
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,82 +11,19 @@ import trimesh
 from scipy.spatial.transform import Rotation
 from trimesh.collision import CollisionManager
 
-from services.common.robot import ARM_JOINTS, URDF
+from services.common.robot import URDF, Kinematics
 from services.planner.motion import Trajectory
 
 
-def _origin(el: ET.Element | None) -> np.ndarray:
-    T = np.eye(4)
-    if el is None:
-        return T
-    xyz = [float(v) for v in el.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in el.get("rpy", "0 0 0").split()]
-    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
-    T[:3, 3] = xyz
-    return T
-
-
-@dataclass
-class _Joint:
-    name: str
-    type: str
-    parent: str
-    child: str
-    origin: np.ndarray
-    axis: np.ndarray
-
-
-class PandaModel:
-    """Links, joints and collision meshes read from ``panda.urdf``."""
+class PandaModel(Kinematics):
+    """Links, joints and collision meshes read from ``panda.urdf`` (the kinematics are
+    ``services.common.robot.Kinematics``; the meshes loaded here as trimesh objects for FCL)."""
 
     def __init__(self, urdf: Path = URDF) -> None:
-        root = ET.parse(urdf).getroot()
-        self.meshes: dict[str, tuple[trimesh.Trimesh, np.ndarray]] = {}
-        for link in root.findall("link"):
-            col = link.find("collision")
-            if col is None:
-                continue
-            mesh = col.find("geometry/mesh")
-            if mesh is not None:
-                m = trimesh.load(urdf.parent / mesh.get("filename"), force="mesh")
-                self.meshes[link.get("name")] = (m, _origin(col.find("origin")))
-        self.joints = []
-        for j in root.findall("joint"):
-            axis = j.find("axis")
-            self.joints.append(
-                _Joint(
-                    j.get("name"),
-                    j.get("type"),
-                    j.find("parent").get("link"),
-                    j.find("child").get("link"),
-                    _origin(j.find("origin")),
-                    np.array([float(v) for v in (axis.get("xyz") if axis is not None else "0 0 1").split()]),
-                )
-            )
-
-    def fk(self, q: np.ndarray, finger: float = 0.04) -> dict[str, np.ndarray]:
-        """World poses (base at the origin) of every link for arm joints ``q`` (7,) and finger opening."""
-        values = dict(zip(ARM_JOINTS, q, strict=True))
-        values["panda_finger_joint1"] = values["panda_finger_joint2"] = finger
-        poses = {"panda_link0": np.eye(4)}
-        pending = list(self.joints)
-        while pending:
-            rest = []
-            for j in pending:
-                if j.parent not in poses:
-                    rest.append(j)
-                    continue
-                M = np.eye(4)
-                v = values.get(j.name, 0.0)
-                if j.type in ("revolute", "continuous"):
-                    M[:3, :3] = Rotation.from_rotvec(j.axis * v).as_matrix()
-                elif j.type == "prismatic":
-                    M[:3, 3] = j.axis * v
-                poses[j.child] = poses[j.parent] @ j.origin @ M
-            if len(rest) == len(pending):
-                raise ValueError("URDF joint tree is disconnected")
-            pending = rest
-        return poses
+        super().__init__(urdf)
+        self.meshes: dict[str, tuple[trimesh.Trimesh, np.ndarray]] = {  # type: ignore[assignment]
+            link: (trimesh.load(path, force="mesh"), origin) for link, (path, origin) in self.meshes.items()
+        }
 
 
 @dataclass

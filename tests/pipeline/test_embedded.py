@@ -42,8 +42,13 @@ def test_embedded_pipeline_grounds_and_plans_a_scene(tmp_path):
     # Same request, same answer.
     r2, _ = _run(tmp_path)
     assert r2["selection"] == sel and r2["regions"].keys() == r["regions"].keys()
+    # Equal up to the order of parallel float reductions (OpenMP in the renderer): 0.1 mm, far below what a
+    # surface point is for; a different region would be off by millimetres.
     np.testing.assert_allclose(
-        r2["regions"]["tool_function"]["centroid_world"], r["regions"]["tool_function"]["centroid_world"]
+        r2["regions"]["tool_function"]["centroid_world"],
+        r["regions"]["tool_function"]["centroid_world"],
+        rtol=0,
+        atol=1e-4,
     )
 
 

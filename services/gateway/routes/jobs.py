@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import asyncio
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi.responses import HTMLResponse, JSONResponse, StreamingResponse
 
+from services.common.artifacts import ArtifactNotFoundError
 from services.common.schemas import EventOut, JobOut
 from services.common.vocab import FINAL
 from services.gateway.deps import ApiKey, GatewayDep
@@ -45,6 +46,37 @@ def cancel(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
     except Exception as exc:
         raise unavailable("job store", exc) from None
     return job_out(gw.get_job(job_id, key))
+
+
+@router.get(
+    "/v1/jobs/{job_id}/view",
+    response_class=HTMLResponse,
+    responses={
+        200: {"content": {"text/html": {}}, "description": "the self-contained 3D viewer page"},
+        404: NOT_FOUND[404],
+        409: {"description": "the job has not succeeded (yet)"},
+    },
+)
+async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
+    """A self-contained page (no network): tool and target meshes, the table, the three regions, grasp and
+    key poses as gripper frames, and the Panda following the planned trajectory (play / pause; orbit, pan,
+    zoom). ``#frame=K`` opens it paused at waypoint K, ``#panel=0`` without the legend."""
+    from services.pipeline.viewer import viewer_html, viewer_scene
+
+    job = gw.get_job(job_id, key)
+    if job["status"] != "succeeded" or not job.get("result"):
+        raise HTTPException(409, f"job {job_id!r} is {job['status']}: the viewer shows a succeeded job")
+
+    def build() -> str:
+        try:
+            scene = viewer_scene(job["result"], lambda i: gw.artifacts.get(i)[0], gw.artifacts.get_arrays)
+        except ArtifactNotFoundError as exc:
+            raise HTTPException(
+                410, f"an artifact of job {job_id!r} was removed by retention ({exc})"
+            ) from None
+        return viewer_html(scene)
+
+    return HTMLResponse(await run_in_threadpool(build))
 
 
 @router.get(

@@ -46,7 +46,7 @@ def job(tmp_path_factory):
 
 
 def test_the_page_is_served_self_contained(job):
-    client, j, page, _ = job
+    client, _, page, _ = job
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page.text)  # nothing from the network
     assert client.get("/v1/jobs/nope/view").status_code == 404

@@ -36,3 +36,21 @@ def test_refusals_surface_as_errors(client):
         client.ground(rgb, np.full((48, 64), 700, np.uint16), K, "cut the cake")
     assert e.value.status == 501
     assert encode_depth(np.zeros((2, 2), np.uint16))[:4] == b"\x89PNG"
+
+
+def test_an_unreachable_server_is_one_sentence_in_the_client_and_the_cli():
+    import socket
+
+    from typer.testing import CliRunner
+
+    from services.cli import app
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    url = f"http://127.0.0.1:{port}"
+    with pytest.raises(ClientError, match=rf"^cannot reach {url}: connection refused$"):
+        Grow2Client(url).job("x")
+    r = CliRunner().invoke(app, ["ground", "--task", "cut", "--server", url])
+    assert r.exit_code != 0 and f"cannot reach {url}: connection refused" in r.output
+    assert "Traceback" not in r.output and len(r.output.strip().splitlines()) == 1, r.output

@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import io
 import json
+import re
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -48,6 +49,26 @@ def encode_depth(depth: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+class _Reach(httpx.BaseTransport):
+    """Turns a failure to reach the server (refused, unresolvable, timed out) into one ``ClientError``
+    sentence: ``cannot reach http://host:port: connection refused``."""
+
+    def __init__(self, inner: httpx.BaseTransport) -> None:
+        self.inner = inner
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        try:
+            return self.inner.handle_request(request)
+        except httpx.TransportError as exc:
+            u = request.url
+            where = f"{u.scheme}://{u.host}" + (f":{u.port}" if u.port else "")
+            why = re.sub(r"^\[Errno -?\d+\] ", "", str(exc) or type(exc).__name__).strip().lower()
+            raise ClientError(f"cannot reach {where}: {why or type(exc).__name__}") from None
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 class Grow2Client:
     def __init__(
         self,
@@ -58,7 +79,12 @@ class Grow2Client:
     ) -> None:
         """``http``: an existing client to use instead (e.g. FastAPI's TestClient for an in-process gateway)."""
         headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
-        self.http = http or httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout)
+        self.http = http or httpx.Client(
+            base_url=base_url.rstrip("/"),
+            headers=headers,
+            timeout=timeout,
+            transport=_Reach(httpx.HTTPTransport()),
+        )
         if http is not None and api_key:
             self.http.headers.update(headers)
 

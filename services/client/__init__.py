@@ -39,6 +39,11 @@ def encode_rgb(rgb: np.ndarray) -> bytes:
     return png_bytes(np.asarray(rgb, dtype=np.uint8))
 
 
+def encode_mask(mask: np.ndarray) -> str:
+    """(H, W) bool (non-zero = object) → base64 PNG, as ``observation.objects[].mask`` takes it."""
+    return base64.b64encode(png_bytes((np.asarray(mask) != 0).astype(np.uint8) * 255)).decode()
+
+
 def encode_depth(depth: np.ndarray) -> bytes:
     """(H, W) depth: uint16 mm → 16-bit PNG; floats (m) → ``.npy``."""
     d = np.asarray(depth)
@@ -115,17 +120,25 @@ class Grow2Client:
         T_world_camera: np.ndarray | None = None,
         task_type: str | None = None,
         robot: dict | None = None,
+        objects: list[dict] | None = None,
         **options: Any,
     ) -> dict:
         """The JSON body for an RGB-D observation (images as base64). ``T_world_camera`` (4, 4): the camera in
-        the robot's base frame; ``robot``: ``{joints: [7 rad], gripper_width: m, table: z m or 'estimate'}``."""
+        the robot's base frame; ``robot``: ``{joints: [7 rad], gripper_width: m, table: z m or 'estimate'}``;
+        ``objects``: your detector's ``{name, mask, parts?}`` (mask: (H, W) bool array, or base64 PNG / RLE)."""
+        obs = {
+            "rgb": base64.b64encode(encode_rgb(rgb)).decode(),
+            "depth": base64.b64encode(encode_depth(depth)).decode(),
+            "intrinsics": dict(intrinsics),
+            "T_world_camera": None if T_world_camera is None else np.asarray(T_world_camera).tolist(),
+        }
+        if objects is not None:
+            obs["objects"] = [
+                {**o, "mask": encode_mask(o["mask"]) if isinstance(o["mask"], np.ndarray) else o["mask"]}
+                for o in objects
+            ]
         body = {
-            "observation": {
-                "rgb": base64.b64encode(encode_rgb(rgb)).decode(),
-                "depth": base64.b64encode(encode_depth(depth)).decode(),
-                "intrinsics": dict(intrinsics),
-                "T_world_camera": None if T_world_camera is None else np.asarray(T_world_camera).tolist(),
-            },
+            "observation": obs,
             "instruction": instruction,
             "task_type": task_type,
             "options": options,
@@ -184,12 +197,13 @@ class Grow2Client:
         task_type: str | None = None,
         wait: float = 60.0,
         robot: dict | None = None,
+        objects: list[dict] | None = None,
         **options: Any,
     ) -> JobOut:
-        """Ground an instruction on one RGB-D image (depth uint16 mm or float m); blocks until the result.
-        ``robot``: the start joints and table height (see ``observation_body``)."""
+        """Ground an instruction on one RGB-D image (depth uint16 mm or float m, registered to the colour
+        image); blocks until the result. ``robot``, ``objects``: see ``observation_body``."""
         body = self.observation_body(
-            rgb, depth, intrinsics, instruction, T_world_camera, task_type, robot, **options
+            rgb, depth, intrinsics, instruction, T_world_camera, task_type, robot, objects, **options
         )
         return self._ground(body, wait)
 

@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-EXTRAS ?= simulator,grounder,reconstructor,planner,reasoner,segmenter,eval,gateway,client,dev
+EXTRAS ?= simulator,grounder,reconstructor,planner,reasoner,segmenter,eval,gateway,client,rerun,dev
 DEMO_DIR ?= out/demo
 
 .PHONY: install demo test lint bench clean

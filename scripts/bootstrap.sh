@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
-EXTRAS=${EXTRAS:-simulator,grounder,reconstructor,planner,reasoner,segmenter,eval,gateway,client,dev}
+EXTRAS=${EXTRAS:-simulator,grounder,reconstructor,planner,reasoner,segmenter,eval,gateway,client,rerun,dev}
 PYTHON=${PYTHON:-python3}
 
 if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then

@@ -235,6 +235,12 @@ def ground(
     task_type: Annotated[
         str | None, typer.Option(help="The task when the instruction leaves it open (pound, cut, scoop, …).")
     ] = None,
+    view: Annotated[
+        Path | None, typer.Option(help="Also write the job viewer page here (view.html).")
+    ] = None,
+    rerun: Annotated[
+        Path | None, typer.Option(help="Also write a Rerun recording here (job.rrd; needs grow2[rerun]).")
+    ] = None,
     task: Annotated[str | None, typer.Option(help="Or a scene-kit scene: its task type.")] = None,
     seed: Annotated[int, typer.Option(help="Scene-kit seed (with --task).")] = 0,
     occlusion: Annotated[float, typer.Option(help="Scene-kit occlusion (with --task).")] = 0.0,
@@ -314,10 +320,21 @@ def ground(
                 elif ev.type == "job" and ev.status in FINAL:
                     bar.update(t, completed=len(names), description=ev.status)
         job = client.wait(job.id, timeout=5)
+        extras = {
+            p: f()
+            for p, f in (
+                (view, lambda: client.view(job.id).encode()),
+                (rerun, lambda: client.recording(job.id)),
+            )
+            if p
+        }
     except ClientError as exc:
         _fail(str(exc))
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(job.model_dump_json(indent=1) + "\n")
+    for p, data in extras.items():
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(data)
     r = job.result
     s = r.selection
     typer.echo(
@@ -377,6 +394,9 @@ def demo(
     seed: Annotated[int, typer.Option(help="Scene seed.")] = 2,
     reconstructor: Annotated[str, typer.Option(help="classical (default) or oracle.")] = "classical",
     plan: Annotated[bool, typer.Option(help="Plan a Panda trajectory.")] = True,
+    rerun: Annotated[
+        bool, typer.Option(help="Also write job.rrd, a Rerun recording (needs grow2[rerun]).")
+    ] = False,
 ) -> None:
     """Run the whole pipeline in embedded mode (the same stage graph, in-process) on a scene-kit scene and
     write result.json, overlay.png, view.html and the scene folder."""
@@ -409,6 +429,14 @@ def demo(
     figures = {**result, "_arrays": arrays_from_artifacts(result, ctx.artifacts)}
     overlay_png(figures, out / "overlay.png")
     write_viewer(result, ctx.artifacts, out / "view.html")
+    if rerun:
+        from services.pipeline import rerun_export
+
+        if not rerun_export.available():
+            _fail("--rerun needs rerun-sdk: pip install 'grow2[rerun]'")
+        rerun_export.write_rrd(
+            result, lambda i: ctx.artifacts.get(i)[0], ctx.artifacts.get_arrays, out / "job.rrd"
+        )
     sel = result["selection"]
     typer.echo(
         f"{result['instruction']!r}: tool {sel['tool']} ({sel['grasp_part']} / {sel['function_part']}), "

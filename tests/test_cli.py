@@ -104,3 +104,11 @@ def test_ground_refuses_a_robot_state_outside_the_joint_limits_in_one_line(tmp_p
         app, ["ground", "--task", "cut", "--robot", "{not json", "--out", str(tmp_path / "r.json")]
     )
     assert r.exit_code != 0 and "invalid robot" in r.output
+
+
+def test_ground_writes_the_viewer_page_and_a_rerun_recording(tmp_path):
+    out, view, rrd = tmp_path / "r.json", tmp_path / "view.html", tmp_path / "job.rrd"
+    args = ["ground", "--task", "lift", "--seed", "1", "--views", "2", "--no-plan", "--out", str(out)]
+    r = runner.invoke(app, [*args, "--view", str(view), "--rerun", str(rrd)])
+    assert r.exit_code == 0, r.output
+    assert "GROW² job viewer" in view.read_text() and rrd.read_bytes()[:4] == b"RRF2"

@@ -214,6 +214,14 @@ class Grow2Client:
         body = {"scene": {"task": task, "seed": seed, "occlusion": occlusion}, "options": options}
         return self._ground(body, wait)
 
+    def view(self, job_id: str) -> str:
+        """The job viewer page (self-contained HTML) of a succeeded job."""
+        return self._check(self.http.get(f"/v1/jobs/{job_id}/view")).text
+
+    def recording(self, job_id: str) -> bytes:
+        """The job as a Rerun recording (``.rrd`` bytes; the gateway needs ``grow2[rerun]``)."""
+        return self._check(self.http.get(f"/v1/jobs/{job_id}/rerun")).content
+
     def artifact(self, artifact_id: str) -> bytes:
         return self._check(self.http.get(f"/v1/artifacts/{artifact_id}")).content
 

@@ -48,36 +48,47 @@ def _scripts() -> str:
     )
 
 
-def robot_frames(plan: dict) -> dict | None:
-    """The Panda along the plan's trajectory: per waypoint every link's base-frame pose (T, L, 4, 4) as
-    base64 float32 (row-major), the links' STL meshes and origins, the waypoint times (s), and the waypoint
-    from which the tool moves with the hand (the end of the ``grasp`` segment; fingers at the grasp opening
-    before it, closed to the tool's width after it). None without a trajectory."""
+def robot_link_poses(plan: dict) -> tuple[list[str], np.ndarray, list[float], int | None, int] | None:
+    """The Panda along the plan's trajectory: (link names, their base-frame poses per waypoint (T, L, 4, 4),
+    the waypoint times (s), the waypoint from which the tool moves with the hand — the end of the ``grasp``
+    segment, fingers at the grasp opening before it and closed to the tool's width after it — and the hand's
+    index among the links). None without a trajectory."""
     traj = (plan or {}).get("trajectory")
     if not traj or not traj.get("positions"):
         return None
     kin = _kinematics()
     q = np.asarray(traj["positions"], dtype=np.float64)
     seg = {s["name"]: (s["start"], s["end"]) for s in traj.get("segments", [])}
-    attach = seg.get("grasp", (0, 0))[1] if "grasp" in seg else None
+    attach = seg["grasp"][1] if "grasp" in seg else None
     grasp = plan.get("grasp") or {}
     opening = float(grasp.get("opening", 0.04))
     closed = float(grasp.get("width", 2 * opening)) / 2
     links = list(kin.meshes)
-    frames = np.empty((len(q), len(links), 4, 4))
+    poses = np.empty((len(q), len(links), 4, 4))
     for i, qi in enumerate(q):
-        poses = kin.fk(qi[:7], opening if attach is None or i < attach else closed)
-        frames[i] = [poses[n] for n in links]
+        fk = kin.fk(qi[:7], opening if attach is None or i < attach else closed)
+        poses[i] = [fk[n] for n in links]
+    return links, poses, [float(t) for t in traj["times"]], attach, links.index("panda_hand")
+
+
+def robot_frames(plan: dict) -> dict | None:
+    """``robot_link_poses`` for the page: poses as base64 float32 (row-major), the links' STL meshes and
+    origins. None without a trajectory."""
+    got = robot_link_poses(plan)
+    if got is None:
+        return None
+    _, poses, times, attach, hand = got
+    kin = _kinematics()
     return {
         "links": [
             {"name": n, "stl": base64.b64encode(p.read_bytes()).decode(), "origin": o.tolist()}
             for n, (p, o) in kin.meshes.items()
         ],
-        "frames": _b64(frames.reshape(len(q), -1)),
-        "n": len(q),
-        "times": [float(t) for t in traj["times"]],
+        "frames": _b64(poses.reshape(len(times), -1)),
+        "n": len(times),
+        "times": times,
         "attach": attach,
-        "hand": links.index("panda_hand"),
+        "hand": hand,
     }
 
 

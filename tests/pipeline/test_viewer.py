@@ -4,9 +4,12 @@ camera image (tool and target drawn where their masks are), and the Panda's anim
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,3 +95,35 @@ def test_the_first_view_shows_the_objects_where_the_camera_saw_them(job):
         precision = (px & near).sum() / max(px.sum(), 1)
         recall = (px & mask).sum() / mask.sum()
         assert px.sum() > 50 and precision > 0.7 and recall > 0.5, (name, px.sum(), precision, recall)
+
+
+def test_the_job_as_a_rerun_recording(job, tmp_path):
+    """``GET /v1/jobs/{id}/rerun``: an .rrd that Rerun's own reader (``rerun rrd print``) lists with the
+    camera, images, masks, meshes, regions, poses, and one pose of every Panda link per waypoint."""
+    client, j, _, _ = job
+    r = client.get(f"/v1/jobs/{j['id']}/rerun")
+    assert r.status_code == 200 and r.content[:4] == b"RRF2", r.text[:200]
+    path = tmp_path / "job.rrd"
+    path.write_bytes(r.content)
+    rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
+    env = {
+        **os.environ,
+        "HOME": str(tmp_path),
+        "XDG_CONFIG_HOME": str(tmp_path / ".config"),
+    }  # a first session
+    out = subprocess.run(
+        [rerun, "rrd", "print", str(path)], capture_output=True, text=True, env=env, timeout=120
+    )
+    rows: dict[str, int] = {}
+    for m in re.finditer(
+        r"^Chunk\(\S+\) with (\d+) rows .*? - (\S+) - data columns: \[(.*)\]$", out.stdout, re.M
+    ):
+        rows[m.group(2)] = rows.get(m.group(2), 0) + int(m.group(1))
+    expected = {
+        "/world/camera", "/world/camera/rgb", "/world/camera/depth", "/world/camera/masks", "/world/tool/mesh",
+        "/world/target/mesh", "/world/regions/tool_grasp", "/world/regions/tool_function",
+        "/world/regions/target_function", "/world/poses/grasp", "/summary", "/plan/joints/panda_joint1",
+    }  # fmt: skip
+    assert expected <= set(rows), sorted(rows)
+    n = len(j["result"]["plan"]["trajectory"]["positions"])
+    assert rows["/world/robot/panda_hand"] == n and rows["/plan/joints/panda_joint7"] == n

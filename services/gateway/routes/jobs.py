@@ -6,7 +6,7 @@ import asyncio
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import HTMLResponse, JSONResponse, StreamingResponse
+from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 
 from services.common.artifacts import ArtifactNotFoundError
 from services.common.schemas import EventOut, JobOut
@@ -77,6 +77,45 @@ async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
         return viewer_html(scene)
 
     return HTMLResponse(await run_in_threadpool(build))
+
+
+@router.get(
+    "/v1/jobs/{job_id}/rerun",
+    response_class=Response,
+    responses={
+        200: {"content": {"application/octet-stream": {}}, "description": "a Rerun recording (.rrd)"},
+        404: NOT_FOUND[404],
+        409: {"description": "the job has not succeeded (yet)"},
+        501: {"description": "rerun-sdk is not installed on this gateway (pip install 'grow2[rerun]')"},
+    },
+)
+async def rerun(job_id: str, gw: GatewayDep, key: ApiKey) -> Response:
+    """The job as a Rerun recording (open it with ``rerun job.rrd``): camera, images and masks, meshes,
+    regions, grasp and key poses, and the Panda along the trajectory on the ``plan_time`` timeline."""
+    from services.pipeline import rerun_export
+
+    job = gw.get_job(job_id, key)
+    if job["status"] != "succeeded" or not job.get("result"):
+        raise HTTPException(409, f"job {job_id!r} is {job['status']}: a recording needs a succeeded job")
+    if not rerun_export.available():
+        raise HTTPException(501, "this gateway cannot write Rerun recordings: pip install 'grow2[rerun]'")
+
+    def build() -> bytes:
+        try:
+            return rerun_export.rrd_bytes(
+                job["result"], lambda i: gw.artifacts.get(i)[0], gw.artifacts.get_arrays
+            )
+        except ArtifactNotFoundError as exc:
+            raise HTTPException(
+                410, f"an artifact of job {job_id!r} was removed by retention ({exc})"
+            ) from None
+
+    data = await run_in_threadpool(build)
+    return Response(
+        data,
+        media_type="application/octet-stream",
+        headers={"Content-Disposition": f'attachment; filename="{job_id}.rrd"'},
+    )
 
 
 @router.get(

@@ -54,7 +54,7 @@ def main() -> None:
             top = ", ".join(f"{s} {t:.1f}" for s, t in sorted(timings.items(), key=lambda x: -x[1])[:3])
             print(f"{task:6} seed {seed}: {wall:5.1f} s  plan {verdict[:60]:60}  slowest: {top}")
     med = statistics.median(walls)
-    p90 = sorted(walls)[max(0, int(round(0.9 * len(walls))) - 1)]
+    p90 = sorted(walls)[max(0, round(0.9 * len(walls)) - 1)]
     print(
         f"\nwarm job, {a.reconstructor} reconstructor, {len(walls)} jobs: median {med:.2f} s, p90 {p90:.2f} s"
     )

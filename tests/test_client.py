@@ -15,7 +15,8 @@ def client(tmp_path_factory):
 
 @pytest.mark.slow
 def test_ground_scene_and_region_points(client):
-    job = client.ground_scene("lift", 1, reconstructor="oracle", plan=False, n_views=2)
+    # every fused point stored (region_voxel 0), so the stored points' mean is the reported centroid
+    job = client.ground_scene("lift", 1, reconstructor="oracle", plan=False, n_views=2, region_voxel=0.0)
     r = job.result
     assert (
         job.status == "succeeded" and r.selection.tool in r.answer_key["acceptable_tools"]

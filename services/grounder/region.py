@@ -39,22 +39,17 @@ class Region:
         return self
 
     def thinned(self, voxel: float) -> Region:
-        """The same region with at most one point per ``voxel`` m cube (the point nearest the cube's mean,
-        with its normal; camera frame): a bounded density for storage and planning. The summary (centroid,
-        OBB, area, triangles) stays that of every point; ``stats['points_dense']`` says how many there were.
-        ``voxel`` ≤ 0 leaves the region as it is."""
+        """The same region with at most one point per ``voxel`` m cube (camera frame: the cube's first point
+        in the region's order, with its normal): a bounded density for storage and planning. The first point,
+        not a mean or the nearest to one, so that float noise in the last digits (parallel reductions)
+        changes the choice only for points on a cube's face. The summary (centroid, OBB, area, triangles)
+        stays that of every point; ``stats['points_dense']`` says how many there were. ``voxel`` ≤ 0 leaves
+        the region as it is."""
         n = len(self.points)
         if voxel <= 0 or n == 0:
             return self
         key = np.floor(self.points / voxel).astype(np.int64)
-        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        inv = inv.ravel()
-        mean = np.zeros((len(counts), 3))
-        np.add.at(mean, inv, self.points)
-        mean /= counts[:, None]
-        d = np.linalg.norm(self.points - mean[inv], axis=1)
-        order = np.lexsort((d, inv))  # by voxel, nearest to its mean first
-        first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+        _, first = np.unique(key, axis=0, return_index=True)
         keep = np.sort(first)
         out = Region(
             self.points[keep],

@@ -20,9 +20,11 @@ def test_one_point_per_voxel_and_the_dense_summary_kept():
     assert len(r.points) == 10_000 and len(t.points) == 25 * 25  # one per 2 mm cell of the square
     keys = np.floor(t.points / 0.002).astype(int)
     assert len(np.unique(keys, axis=0)) == len(t.points)
-    # each kept point is one of the dense points nearest its cell's mean (0.25 mm off: the grid is even)
-    means = (keys + 0.5) * 0.002
-    assert np.abs(t.points[:, :2] - means[:, :2]).max() <= 0.00025 + 1e-12
+    # each kept point is its cell's first point in the region's order
+    dense_keys = np.floor(r.points / 0.002).astype(int)
+    for p, k in zip(t.points, keys, strict=True):
+        first = np.flatnonzero((dense_keys == k).all(axis=1))[0]
+        assert np.array_equal(p, r.points[first])
     assert t.area == r.area and np.array_equal(t.centroid, r.centroid) and t.obb is r.obb
     assert np.array_equal(t.triangle_ids, r.triangle_ids) and t.stats["points_dense"] == 10_000
     assert np.array_equal(t.normals, np.tile([0.0, 0.0, -1.0], (len(t.points), 1)))

@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pytest
@@ -59,7 +60,10 @@ def test_grow2_demo_writes_result_overlay_and_html(tmp_path):
     assert result["selection"]["tool"] and result["regions"]
     assert (tmp_path / "overlay.png").stat().st_size > 10_000
     html = (tmp_path / "view.html").read_text()
-    assert "<canvas" in html and "http" not in html.split("<script>")[1]  # self-contained
+    assert (
+        "GROW² job viewer" in html and "THREE.WebGLRenderer" in html
+    )  # the viewer (tests/pipeline/test_viewer.py)
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)  # self-contained
     bad = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--reconstructor", "nerf"])
     assert bad.exit_code != 0 and "unknown reconstructor" in bad.output
 

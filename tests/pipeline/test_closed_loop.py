@@ -15,7 +15,8 @@ SCENE = {"task": "cut", "seed": 3001}
 
 
 def _request(**options) -> dict:
-    opts = {"reconstructor": "oracle", "points_per_region": 0, "masks": False, **options}
+    # Every fused point kept (region_voxel 0): the regions bench/closed_loop.py found the knife failing on.
+    opts = {"reconstructor": "oracle", "points_per_region": 0, "masks": False, "region_voxel": 0.0, **options}
     return GroundRequest(scene=SCENE, options=opts).record()
 
 
@@ -80,7 +81,8 @@ def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     ctx, store = _ctx(tmp_path), _NoFinish()
     store.create("j", _request(attempts=3))
     run_inline(ctx, store, "j")
-    assert store.result["selection"]["attempts"][1]["outcome"] == "planned"
+    tried = store.result["selection"]["attempts"]  # 2 or 3: see the first test
+    assert tried[-1]["outcome"] == "planned" and all(a["outcome"] == "failed" for a in tried[:-1])
     n_events = len(store.events("j"))
     first = store.outputs("j")["select"]
     second = store.outputs("j")["select@2"]
@@ -99,4 +101,4 @@ def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     st1 = load_state(store, "j", 1)
     step = next_step("feasibility" if not st1.has("plan") else "plan", st1)
     assert step is not None and (step[0].name, step[1]) == ("select", 2)
-    assert load_state(store, "j").attempt == 2
+    assert load_state(store, "j").attempt == len(tried)

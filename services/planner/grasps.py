@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 import open3d as o3d
 import trimesh
-from trimesh.collision import CollisionManager
+from trimesh.collision import mesh_to_BVH, mesh_to_convex
 
 from services.common.errors import InvalidInputError
 from services.common.robot import FINGER_Z, MAX_OPENING, PANDA_DIR, TCP_Z
@@ -89,12 +89,47 @@ class GraspSampler(Protocol):
     ) -> list[Grasp]: ...
 
 
+def fcl_geometry(mesh: trimesh.Trimesh):
+    """The FCL geometry trimesh's ``CollisionManager`` would build: a ``Convex`` for a convex mesh, else a
+    BVH."""
+    return mesh_to_convex(mesh) if mesh.is_convex else mesh_to_BVH(mesh)
+
+
+class _World:
+    """Static meshes (the tool where it lies, the obstacles) in one FCL broad-phase manager; ``hits(bvh, T)``
+    says whether a BVH at pose ``T`` (4, 4) touches any of them (what trimesh's ``in_collision_single``
+    answers, without rebuilding the query mesh's BVH each time)."""
+
+    def __init__(self, meshes: list[trimesh.Trimesh]) -> None:
+        import fcl
+
+        self._fcl = fcl
+        self.objects = [fcl.CollisionObject(fcl_geometry(m), fcl.Transform()) for m in meshes]
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        self.manager.registerObjects(self.objects)
+        self.manager.setup()
+
+    def hits(self, bvh, T: np.ndarray) -> bool:
+        fcl = self._fcl
+        query = fcl.CollisionObject(bvh, fcl.Transform(T[:3, :3], T[:3, 3]))
+        data = fcl.CollisionData()
+        self.manager.collide(query, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+
 class GripperModel:
     """The Panda hand and fingers as collision meshes, posed for a given hand pose and opening."""
 
     def __init__(self) -> None:
         self.hand = trimesh.load(ASSETS / "meshes" / "hand.stl", force="mesh")
         self.finger = trimesh.load(ASSETS / "meshes" / "finger.stl", force="mesh")
+        self._bvh: dict[int, object] = {}
+
+    def bvh(self, mesh: trimesh.Trimesh):
+        """The FCL BVH of one of the gripper's meshes, built once (a query per grasp candidate reuses it)."""
+        if id(mesh) not in self._bvh:
+            self._bvh[id(mesh)] = fcl_geometry(mesh)
+        return self._bvh[id(mesh)]
 
     def parts(self, T_world_ee: np.ndarray, opening: float) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
         """(mesh, transform) of hand, left and right finger for a per-finger ``opening`` (0–0.04 m)."""
@@ -205,10 +240,7 @@ class AntipodalSampler:
                 f"no antipodal pair fits the gripper (max opening {MAX_OPENING} m; region thickness "
                 f"{region_width:.3f} m)",
             )
-        manager = CollisionManager()
-        manager.add_object("tool", tool)
-        for k, ob in enumerate(obstacles):
-            manager.add_object(f"obstacle{k}", ob)
+        manager = _World([tool, *obstacles])
         centre = points.mean(axis=0)
         scale = max(float(np.linalg.norm(points.max(0) - points.min(0))), 1e-3)
         # The facet pairs keep the order they always had; the fallback pairs come after them.
@@ -273,9 +305,9 @@ class AntipodalSampler:
                 break
         return grasps
 
-    def _collides(self, manager: CollisionManager, T: np.ndarray, width: float) -> bool:
+    def _collides(self, manager: _World, T: np.ndarray, width: float) -> bool:
         for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
-            if manager.in_collision_single(mesh, transform=pose):
+            if manager.hits(self.gripper.bvh(mesh), pose):
                 return True
         return False
 

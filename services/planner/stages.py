@@ -41,9 +41,27 @@ class _Inputs:
         return self.task, self.tool, self.target, r["tool_grasp"], r["tool_function"], r["target_function"]
 
 
+_GEOMETRY: dict[str, object] = {}  # region artifact id → RegionGeometry (feasibility and plan share them)
+
+
+def _region_geometry(artifacts, data_id: str):
+    """The world-frame ``RegionGeometry`` of a fused region's ``.npz`` (its OBB costs ~0.2 s), computed once
+    per process for an artifact id (ids are content hashes: the same id is the same region)."""
+    from services.planner.skills import RegionGeometry
+
+    if data_id not in _GEOMETRY:
+        if len(_GEOMETRY) >= 32:
+            _GEOMETRY.clear()
+        a = artifacts.get_arrays(data_id)
+        g = RegionGeometry.from_points(a["points_world"], a["normals_world"])
+        g.points.flags.writeable = g.normals.flags.writeable = False  # shared: nobody may change it
+        _GEOMETRY[data_id] = g
+    return _GEOMETRY[data_id]
+
+
 def _inputs(ctx, state: State) -> _Inputs | str:
     """World-frame meshes, regions and the other objects' points, or why there is nothing to plan."""
-    from services.planner.skills import RegionGeometry, skills
+    from services.planner.skills import skills
 
     sel = SelectOut.of(state).selection
     task = sel.task_type
@@ -63,10 +81,7 @@ def _inputs(ctx, state: State) -> _Inputs | str:
         m = ctx.artifacts.get_arrays(reg[role].mesh)
         return trimesh.Trimesh(transform_points(T, m["vertices"]), m["faces"], process=False)
 
-    geo = {}
-    for key in REGIONS:
-        a = ctx.artifacts.get_arrays(fused[key].data)
-        geo[key] = RegionGeometry.from_points(a["points_world"], a["normals_world"])
+    geo = {key: _region_geometry(ctx.artifacts, fused[key].data) for key in REGIONS}
     order = obs.objects.order
     others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
     cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))

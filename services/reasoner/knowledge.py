@@ -241,12 +241,29 @@ def embedder():
     return SentenceTransformer(str(path), device="cpu")
 
 
+_EMBEDDINGS: dict[str, np.ndarray] = {}  # text → unit embedding (names and part words repeat across jobs)
+_EMBEDDINGS_MAX = 20_000
+
+
+def _embed(model, texts: list[str]) -> np.ndarray:
+    """(N, D) unit embeddings of ``texts``, each text encoded once per process (thread-safe: the result is
+    assembled from this call's own lookups)."""
+    got = {t: _EMBEDDINGS.get(t) for t in dict.fromkeys(texts)}
+    new = [t for t, e in got.items() if e is None]
+    if new:
+        if len(_EMBEDDINGS) + len(new) > _EMBEDDINGS_MAX:
+            _EMBEDDINGS.clear()
+        for t, e in zip(new, model.encode(new, normalize_embeddings=True), strict=True):
+            got[t] = _EMBEDDINGS[t] = e
+    return np.stack([got[t] for t in texts])
+
+
 def similarity(a: str, options: list[str]) -> np.ndarray:
     """Cosine similarity of ``a`` to each option (sentence embeddings; exact match = 1 without them)."""
     model = embedder()
     if model is None:
         return np.array([1.0 if a == o else 0.0 for o in options])
-    e = model.encode([a, *options], normalize_embeddings=True)
+    e = _embed(model, [a, *options])
     return e[1:] @ e[0]
 
 

@@ -91,6 +91,12 @@ def select(ctx, state: State, item: str | None) -> dict:
         raise InvalidInputError("selection", f"no other tool to try after {tried} ({exc})") from exc
     record = SelectionRecord(**sel.model_dump())
     warnings = []
+    if sel.grasp_part == sel.function_part:
+        n = len(parts.get(sel.tool, []))
+        why = "has one part" if n <= 1 else f"is held and used by the same part ({n} parts listed)"
+        warnings.append(
+            f"the {sel.tool} {why}: tool_grasp and tool_function are the same region ({sel.grasp_part!r})"
+        )
     hint = state.request.get("task_type")
     if hint and coarse_task(hint) != sel.task_type:
         warnings.append(f"task type {hint!r} given by the client overrides the reasoner's {sel.task_type!r}")

@@ -35,6 +35,12 @@ def test_a_scene_job_plans_from_the_given_joints_on_the_estimated_table(tmp_path
     np.testing.assert_allclose(plan["trajectory"]["positions"][0], START, atol=1e-9)
     assert [s["command"] for s in plan["steps"] if s["type"] == "gripper"] == ["open", "close"]
     assert set(res["frames"]) == {"base", "camera"}
+    sel = res["selection"]
+    assert sel["grasp_part"] == sel["function_part"] == sel["tool"] == "block"  # a one-part tool, and said so
+    assert any(
+        "the block has one part: tool_grasp and tool_function are the same region" in w
+        for w in res["warnings"]
+    )
     cam = res["observation"]["camera_pose"]
     T = np.asarray(res["observation"]["T_world_camera"])
     assert cam["frame"] == "base"

@@ -118,9 +118,11 @@ def _given_objects(ctx, given: GivenObjects) -> dict:
     ).dump()
 
 
-def _geometric_parts(ctx, state: State, specs: dict, obs) -> dict:
+def _geometric_parts(ctx, state: State, specs: dict, obs, observed_view: bool = False) -> dict:
     """The CPU part segmenter (:mod:`services.segmenter.geometric`): each region's object mesh split into
-    its listed parts by shape, the part's faces seen in each view (the views' triangle ids)."""
+    its listed parts by shape, the part's faces seen in each view (the views' triangle ids). With
+    ``observed_view`` (single-view grounding) the one view is the observing camera: the registered mesh
+    rendered with the observation's intrinsics, kept where the observed object mask is."""
     reg = RegisterOut.items(state)
     recon = ReconstructOut.items(state)
     listed = {n: o.parts for n, o in ListPartsOut.items(state).items()}
@@ -128,9 +130,8 @@ def _geometric_parts(ctx, state: State, specs: dict, obs) -> dict:
     masks, warnings, notes = {}, [], {}
     for key, (role, name, part) in specs.items():
         r = reg[role]
-        views = ctx.artifacts.get_arrays(r.views)
+        mesh = ctx.artifacts.get_arrays(r.mesh)
         if name not in by_object:
-            mesh = ctx.artifacts.get_arrays(r.mesh)
             by_object[name] = segment_geometric(
                 mesh["vertices"], mesh["faces"], listed.get(name, []), up=_up(recon[role], obs)
             )
@@ -141,8 +142,15 @@ def _geometric_parts(ctx, state: State, specs: dict, obs) -> dict:
             warnings.append(
                 f"{key}: {part!r} is not among {name}'s parts {seg.parts}; the whole object is used"
             )
-        tri = views["triangle"]
-        masks[key] = (tri >= 0) & faces[np.clip(tri, 0, None)]
+        if observed_view:
+            from services.common.render import RaycastRenderer, RenderMesh
+
+            renderer = RaycastRenderer([RenderMesh(mesh["vertices"], mesh["faces"], 1)])
+            tri = renderer.render(obs.intrinsics, [np.eye(4)]).triangle
+            masks[key] = (tri >= 0) & faces[np.clip(tri, 0, None)] & obs.mask(name)[None]
+        else:
+            tri = ctx.artifacts.get_arrays(r.views)["triangle"]
+            masks[key] = (tri >= 0) & faces[np.clip(tri, 0, None)]
     return {"masks": masks, "warnings": warnings, "notes": notes}
 
 
@@ -172,8 +180,10 @@ def segment_parts(ctx, state: State, item: str | None) -> dict:
     geometric = cfg.parts == "geometric" or (
         cfg.parts == "auto" and obs.truth is None and not backend.serves_images
     )
-    if geometric and not single:
-        return _parts_out(ctx, specs, _geometric_parts(ctx, state, specs, obs), "geometric (mesh shape)")
+    if geometric:
+        found = _geometric_parts(ctx, state, specs, obs, observed_view=single)
+        label = "geometric (mesh shape, observed view)" if single else "geometric (mesh shape)"
+        return _parts_out(ctx, specs, found, label)
     if single:  # the ablation: the observed image is the only view (identity pose), seen where the object is
         eye = np.eye(4)[None]
         seen = {r: obs.mask(specs[k][1])[None] for k, (r, *_) in specs.items()}

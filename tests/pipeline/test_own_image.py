@@ -51,3 +51,26 @@ def test_own_image_with_masks_grounds_and_plans(tmp_path):
     for key, part, other in (("tool_grasp", "handle", "blade"), ("tool_function", "blade", "handle")):
         c = np.asarray(r.regions[key].centroid_world)
         assert np.linalg.norm(c - cent[part]) < np.linalg.norm(c - cent[other]), (key, c, cent)
+
+
+@pytest.mark.slow
+def test_own_image_single_view_grounding_without_sam3(tmp_path):
+    """The paper's single-view ablation on an uploaded image: the geometric parts of the registered mesh,
+    seen from the observing camera, within the client's object masks, back-projected through the depth."""
+    scene = sample_scene("cut", 1)
+    capture = write_scene(scene, tmp_path / "capture")
+    body = _example().request(capture, "cut the cake")
+    body["options"] = {"grounding": "single-view", "plan": False, "n_views": 2}
+    client = Grow2Client(http=TestClient(create_app(Settings(broker_url=None, artifacts_dir=tmp_path / "a"))))
+    job = client.wait(client.submit(body).id, timeout=600)
+    assert job.status == "succeeded", job.error
+    r = job.result
+    assert r.backends["part_masks"] == "geometric (mesh shape, observed view)"
+    assert set(r.regions) == {"tool_grasp", "tool_function", "target_function"}
+    knife = next(o for o in scene.objects if o.name == "knife")
+    v = knife.world_vertices()
+    parts = knife.mesh.part_names
+    cent = {p: v[knife.mesh.faces[knife.mesh.face_part == parts.index(p)]].mean(axis=(0, 1)) for p in parts}
+    for key, part, other in (("tool_grasp", "handle", "blade"), ("tool_function", "blade", "handle")):
+        c = np.asarray(r.regions[key].centroid_world)
+        assert np.linalg.norm(c - cent[part]) < np.linalg.norm(c - cent[other]), (key, c, cent)

@@ -23,6 +23,7 @@ from services.pipeline.viewer import MESH_COLORS, REGION_COLORS, robot_link_pose
 # The registered meshes' base-frame GLBs are turned to glTF's y-up (grounder/export.GLTF_FROM_BASE); this turns
 # them back (y → z) in the recording.
 _BASE_FROM_GLTF = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+_CAMERA_FROM_GLTF = np.diag([1.0, -1.0, -1.0])
 
 
 def available() -> bool:
@@ -97,11 +98,10 @@ def write_rrd(result: dict, get_bytes, get_arrays, path: Path) -> Path:
         )
         rec.log("world/camera/masks", rr.SegmentationImage(labels, opacity=0.5), static=True)
     for role, m in result.get("meshes", {}).items():
-        glb = m.get("glb_world")
-        if glb is None:
-            continue
+        # The base-frame GLB, or without a camera pose the camera-frame one (then world = camera frame).
+        glb, undo = (m["glb_world"], _BASE_FROM_GLTF) if m.get("glb_world") else (m["glb"], _CAMERA_FROM_GLTF)
         rec.log(f"world/{role}", rr.Transform3D(translation=[0.0, 0.0, 0.0]), static=True)
-        rec.log(f"world/{role}/mesh", rr.Transform3D(mat3x3=_BASE_FROM_GLTF), static=True)
+        rec.log(f"world/{role}/mesh", rr.Transform3D(mat3x3=undo), static=True)
         rec.log(
             f"world/{role}/mesh",
             rr.Asset3D(

@@ -144,7 +144,10 @@ def viewer_scene(result: dict, get_bytes, get_arrays) -> dict:
         "plan_status": status,
         "camera": {"T_world_camera": T.tolist(), **obs["intrinsics"]},
         "centre": centre.tolist(),
-        "table": {"z": table_z, "x": [-0.25, 1.05], "y": [-0.65, 0.65]},
+        # Without a camera pose the scene is drawn in the camera frame and there is no table to place.
+        "table": None
+        if obs.get("T_world_camera") is None
+        else {"z": table_z, "x": [-0.25, 1.05], "y": [-0.65, 0.65]},
         "meshes": meshes,
         "regions": regions,
         "poses": poses,
@@ -220,10 +223,12 @@ scene.add(sun);
 
 // The table top (z = table height) and the base frame's axes at the robot's base.
 const t = S.table;
-const tableTop = new THREE.Mesh(new THREE.PlaneGeometry(t.x[1] - t.x[0], t.y[1] - t.y[0]),
-  new THREE.MeshLambertMaterial({ color: 0xd9d6cf, side: THREE.DoubleSide }));
-tableTop.position.set((t.x[0] + t.x[1]) / 2, (t.y[0] + t.y[1]) / 2, t.z - 0.0005);
-scene.add(tableTop);
+if (t) {
+  const tableTop = new THREE.Mesh(new THREE.PlaneGeometry(t.x[1] - t.x[0], t.y[1] - t.y[0]),
+    new THREE.MeshLambertMaterial({ color: 0xd9d6cf, side: THREE.DoubleSide }));
+  tableTop.position.set((t.x[0] + t.x[1]) / 2, (t.y[0] + t.y[1]) / 2, t.z - 0.0005);
+  scene.add(tableTop);
+}
 const axes = new THREE.AxesHelper(0.15);
 scene.add(axes);
 

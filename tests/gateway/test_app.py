@@ -406,3 +406,20 @@ def test_docs_and_redoc_work_without_internet(client):
         js = client.get(f"/static-offline-docs/{script}")
         assert js.status_code == 200 and len(js.content) > 100_000
     assert client.get("/openapi.json").json()["info"]["title"].startswith("GROW")
+
+
+def test_viewer_and_recording_need_a_succeeded_grounding_job():
+    from fastapi import HTTPException
+
+    from services.gateway.routes.jobs import _grounded
+
+    for job, needle in (
+        ({"id": "a", "status": "running", "result": None}, "is running"),
+        ({"id": "b", "status": "failed", "result": None}, "is failed"),
+        ({"id": "c", "status": "succeeded", "result": {"episode": 1}}, "not a grounding job"),
+    ):
+        with pytest.raises(HTTPException) as e:
+            _grounded(job, "the viewer shows a succeeded grounding job")
+        assert e.value.status_code == 409 and needle in e.value.detail
+    ok = {"id": "d", "status": "succeeded", "result": {"selection": {}, "observation": {}}}
+    assert _grounded(ok, "") is ok

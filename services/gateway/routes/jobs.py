@@ -48,6 +48,16 @@ def cancel(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
     return job_out(gw.get_job(job_id, key))
 
 
+def _grounded(job: dict, need: str) -> dict:
+    """The job if it is a succeeded grounding job (a benchmark episode's result has no scene to show)."""
+    result = job.get("result")
+    if job["status"] != "succeeded" or not isinstance(result, dict):
+        raise HTTPException(409, f"job {job['id']!r} is {job['status']}: {need}")
+    if "selection" not in result or "observation" not in result:
+        raise HTTPException(409, f"job {job['id']!r} is not a grounding job: {need}")
+    return job
+
+
 @router.get(
     "/v1/jobs/{job_id}/view",
     response_class=HTMLResponse,
@@ -63,9 +73,7 @@ async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
     zoom). ``#frame=K`` opens it paused at waypoint K, ``#panel=0`` without the legend."""
     from services.pipeline.viewer import viewer_html, viewer_scene
 
-    job = gw.get_job(job_id, key)
-    if job["status"] != "succeeded" or not job.get("result"):
-        raise HTTPException(409, f"job {job_id!r} is {job['status']}: the viewer shows a succeeded job")
+    job = _grounded(gw.get_job(job_id, key), "the viewer shows a succeeded grounding job")
 
     def build() -> str:
         try:
@@ -94,9 +102,7 @@ async def rerun(job_id: str, gw: GatewayDep, key: ApiKey) -> Response:
     regions, grasp and key poses, and the Panda along the trajectory on the ``plan_time`` timeline."""
     from services.pipeline import rerun_export
 
-    job = gw.get_job(job_id, key)
-    if job["status"] != "succeeded" or not job.get("result"):
-        raise HTTPException(409, f"job {job_id!r} is {job['status']}: a recording needs a succeeded job")
+    job = _grounded(gw.get_job(job_id, key), "a recording needs a succeeded grounding job")
     if not rerun_export.available():
         raise HTTPException(501, "this gateway cannot write Rerun recordings: pip install 'grow2[rerun]'")
 

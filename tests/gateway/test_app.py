@@ -170,6 +170,12 @@ def test_multipart_upload_is_validated(client):
     assert r.status_code == 422 and "instruction: required" in r.text
     r = client.post("/v1/ground", files=files, data={**ok, "intrinsics": json.dumps({**K, "height": 50})})
     assert r.status_code == 422 and "intrinsics" in r.text
+    r = client.post(
+        "/v1/ground", files=files, data={**ok, "robot": json.dumps({"joints": [0, 0, 0, 1, 0, 1, 0]})}
+    )
+    assert r.status_code == 422 and "panda_joint4" in r.text
+    r = client.post("/v1/ground", files=files, data={**ok, "robot": json.dumps({"table": "estimate"})})
+    assert r.status_code == 422 and "'estimate' needs T_world_camera" in r.text
 
 
 @pytest.mark.slow

@@ -43,14 +43,7 @@ def test_own_image_with_masks_grounds_and_plans(tmp_path):
         "blade",
     )
     assert r.plan and r.plan.get("success"), r.plan
-    # the grasp region lies on the knife's true handle, the function region on its blade
-    knife = next(o for o in scene.objects if o.name == "knife")
-    v = knife.world_vertices()
-    parts = knife.mesh.part_names
-    cent = {p: v[knife.mesh.faces[knife.mesh.face_part == parts.index(p)]].mean(axis=(0, 1)) for p in parts}
-    for key, part, other in (("tool_grasp", "handle", "blade"), ("tool_function", "blade", "handle")):
-        c = np.asarray(r.regions[key].centroid_world)
-        assert np.linalg.norm(c - cent[part]) < np.linalg.norm(c - cent[other]), (key, c, cent)
+    _regions_on_the_knifes_parts(scene, r)
 
 
 @pytest.mark.slow
@@ -67,6 +60,11 @@ def test_own_image_single_view_grounding_without_sam3(tmp_path):
     r = job.result
     assert r.backends["part_masks"] == "geometric (mesh shape, observed view)"
     assert set(r.regions) == {"tool_grasp", "tool_function", "target_function"}
+    _regions_on_the_knifes_parts(scene, r)
+
+
+def _regions_on_the_knifes_parts(scene, r) -> None:
+    """The grasp region lies on the knife's true handle, the function region on its blade."""
     knife = next(o for o in scene.objects if o.name == "knife")
     v = knife.world_vertices()
     parts = knife.mesh.part_names

@@ -58,6 +58,17 @@ def _grounded(job: dict, need: str) -> dict:
     return job
 
 
+def _from_artifacts(gw: Gateway, job: dict, make):
+    """``make(result, get_bytes, get_arrays)`` on a job's result and the gateway's artifact store; 410 when
+    retention removed an artifact it needs."""
+    try:
+        return make(job["result"], lambda i: gw.artifacts.get(i)[0], gw.artifacts.get_arrays)
+    except ArtifactNotFoundError as exc:
+        raise HTTPException(
+            410, f"an artifact of job {job['id']!r} was removed by retention ({exc})"
+        ) from None
+
+
 @router.get(
     "/v1/jobs/{job_id}/view",
     response_class=HTMLResponse,
@@ -75,16 +86,9 @@ async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
 
     job = _grounded(gw.get_job(job_id, key), "the viewer shows a succeeded grounding job")
 
-    def build() -> str:
-        try:
-            scene = viewer_scene(job["result"], lambda i: gw.artifacts.get(i)[0], gw.artifacts.get_arrays)
-        except ArtifactNotFoundError as exc:
-            raise HTTPException(
-                410, f"an artifact of job {job_id!r} was removed by retention ({exc})"
-            ) from None
-        return viewer_html(scene)
-
-    return HTMLResponse(await run_in_threadpool(build))
+    return HTMLResponse(
+        await run_in_threadpool(_from_artifacts, gw, job, lambda *a: viewer_html(viewer_scene(*a)))
+    )
 
 
 @router.get(
@@ -106,17 +110,7 @@ async def rerun(job_id: str, gw: GatewayDep, key: ApiKey) -> Response:
     if not rerun_export.available():
         raise HTTPException(501, "this gateway cannot write Rerun recordings: pip install 'grow2[rerun]'")
 
-    def build() -> bytes:
-        try:
-            return rerun_export.rrd_bytes(
-                job["result"], lambda i: gw.artifacts.get(i)[0], gw.artifacts.get_arrays
-            )
-        except ArtifactNotFoundError as exc:
-            raise HTTPException(
-                410, f"an artifact of job {job_id!r} was removed by retention ({exc})"
-            ) from None
-
-    data = await run_in_threadpool(build)
+    data = await run_in_threadpool(_from_artifacts, gw, job, rerun_export.rrd_bytes)
     return Response(
         data,
         media_type="application/octet-stream",

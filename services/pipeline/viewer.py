@@ -244,11 +244,17 @@ S.meshes.forEach(m => {
   meshes[m.role] = mesh;
   scene.add(mesh);
 });
+// The tool's regions move with the tool once it is grasped (toolRegions follows meshes.tool).
+const toolRegions = new THREE.Group();
+toolRegions.matrixAutoUpdate = false;
+scene.add(toolRegions);
+const TwcInv = new THREE.Matrix4().getInverse(Twc);
 S.regions.forEach(r => {
   const g = new THREE.BufferGeometry();
   g.setAttribute("position", new THREE.BufferAttribute(floats(r.points), 3));
   const size = r.key === "tool_grasp" ? 0.0045 : 0.003;  // grasp drawn larger: visible where parts coincide
-  scene.add(new THREE.Points(g, new THREE.PointsMaterial({ color: color(r.color), size: size })));
+  const pts = new THREE.Points(g, new THREE.PointsMaterial({ color: color(r.color), size: size }));
+  (r.key.startsWith("tool_") ? toolRegions : scene).add(pts);
 });
 
 // A gripper frame: palm bar, two fingers along the hand's z, and the approach axis.
@@ -290,6 +296,7 @@ function showFrame(i) {
   if (meshes.tool && R.attach !== null) {
     if (toolFromHand === null) toolFromHand = new THREE.Matrix4().getInverse(linkPose(R.attach - 1, R.hand)).multiply(Twc);
     meshes.tool.matrix.copy(i >= R.attach ? linkPose(i, R.hand).multiply(toolFromHand) : Twc);
+    toolRegions.matrix.multiplyMatrices(meshes.tool.matrix, TwcInv);
   }
   el("time").value = String(i);
   el("clock").textContent = R.times[i].toFixed(2) + " s";

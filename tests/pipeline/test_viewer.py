@@ -97,6 +97,26 @@ def test_the_first_view_shows_the_objects_where_the_camera_saw_them(job):
         assert px.sum() > 50 and precision > 0.7 and recall > 0.5, (name, px.sum(), precision, recall)
 
 
+def test_the_tool_and_its_regions_leave_with_the_hand(job):
+    """At the last waypoint (the post-pound pose, at the peg) nothing tool-coloured is left where the block
+    lay: its mesh and both its regions moved with the hand."""
+    _, j, page, tmp = job
+    res = j["result"]
+    W, H = res["observation"]["intrinsics"]["width"], res["observation"]["intrinsics"]["height"]
+    path = tmp / "view.html"
+    path.write_text(page.text)
+    counts = []
+    for frame in (0, len(res["plan"]["trajectory"]["positions"]) - 1):
+        shot = tmp / f"shot{frame}.png"
+        _chromium(f"--window-size={W},{H}", "--hide-scrollbars", "--virtual-time-budget=2000",
+                  f"--screenshot={shot}", path.as_uri() + f"#frame={frame}&panel=0")  # fmt: skip
+        hsv = np.asarray(Image.open(shot).convert("RGB").convert("HSV")).astype(int)[:H, :W]
+        hue, sat, val = hsv[..., 0] * 360 // 255, hsv[..., 1], hsv[..., 2]
+        tool_px = (sat > 90) & (val > 50) & ((hue < 160) | (hue > 340))
+        counts.append(int((tool_px & rle_decode(res["objects"][res["selection"]["tool"]]["rle"])).sum()))
+    assert counts[0] > 200 and counts[1] < 0.1 * counts[0], counts
+
+
 def test_the_job_as_a_rerun_recording(job, tmp_path):
     """``GET /v1/jobs/{id}/rerun``: an .rrd that Rerun's own reader (``rerun rrd print``) lists with the
     camera, images, masks, meshes, regions, poses, and one pose of every Panda link per waypoint."""

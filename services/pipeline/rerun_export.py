@@ -1,12 +1,14 @@
 """A finished job as a Rerun recording (``.rrd``, ``rerun-sdk``: the ``rerun`` extra), for the viewer many
 robotics labs already use: ``rerun job.rrd``.
 
-Entities (base frame = ``world``, z up, metres): ``world/camera`` (its pose, pinhole intrinsics, the RGB and
-depth images and the object masks as a segmentation image), ``world/tool`` and ``world/target`` (the
-registered meshes; the tool follows the hand after the grasp), ``world/regions/<key>`` (the three regions'
-points), ``world/poses/<name>`` (grasp and key poses as axes), ``world/robot/<link>`` (the Panda's links,
-posed per waypoint on the ``plan_time`` timeline) and ``plan/joints/<joint>`` (joint positions, rad), with a
-summary text at ``summary``.
+Entities (base frame = ``world``, z up, metres):
+- ``world/camera``: its pose, pinhole intrinsics, the RGB and depth images, the object masks;
+- ``world/tool``, ``world/target``: the registered meshes (the tool follows the hand after the grasp);
+- ``world/tool/regions/<key>``, ``world/regions/target_function``: the regions' points (the tool's move
+  with it);
+- ``world/poses/<name>``: grasp and key poses as axes;
+- ``world/robot/<link>``: the Panda's links, posed per waypoint on the ``plan_time`` timeline;
+- ``plan/joints/<joint>``: joint positions (rad); ``summary``: the selection and the plan's outcome.
 """
 
 from __future__ import annotations
@@ -112,8 +114,10 @@ def write_rrd(result: dict, get_bytes, get_arrays, path: Path) -> Path:
     for key, r in result.get("regions", {}).items():
         a = get_arrays(r["artifacts"]["data"])
         if "points_world" in a:
+            # The tool's regions hang under world/tool, so they move with it once grasped.
+            parent = "world/tool/regions" if key.startswith("tool_") else "world/regions"
             rec.log(
-                f"world/regions/{key}",
+                f"{parent}/{key}",
                 rr.Points3D(a["points_world"], colors=REGION_COLORS.get(key), radii=0.0015),
                 static=True,
             )

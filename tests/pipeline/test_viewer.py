@@ -141,7 +141,7 @@ def test_the_job_as_a_rerun_recording(job, tmp_path):
         rows[m.group(2)] = rows.get(m.group(2), 0) + int(m.group(1))
     expected = {
         "/world/camera", "/world/camera/rgb", "/world/camera/depth", "/world/camera/masks", "/world/tool/mesh",
-        "/world/target/mesh", "/world/regions/tool_grasp", "/world/regions/tool_function",
+        "/world/target/mesh", "/world/tool/regions/tool_grasp", "/world/tool/regions/tool_function",
         "/world/regions/target_function", "/world/poses/grasp", "/summary", "/plan/joints/panda_joint1",
     }  # fmt: skip
     assert expected <= set(rows), sorted(rows)

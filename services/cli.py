@@ -335,21 +335,14 @@ def ground(
     for p, data in extras.items():
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_bytes(data)
+    from services.pipeline.report import plan_verdict
+
     r = job.result
     s = r.selection
     typer.echo(
         f"tool {s.tool} (grasp {s.grasp_part}, act {s.function_part}), target {s.target} ({s.target_part}); "
         f"regions {list(r.regions)}; plan {plan_verdict(r.plan, plan)} -> {out}"
     )
-
-
-def plan_verdict(result_plan: dict | None, requested: bool = True) -> str:
-    """``ok``, ``failed (reason)`` or ``not requested``: a plan that was asked for is never ``none``."""
-    if result_plan is None:
-        return "not requested" if not requested else "failed (none was made: see the result's warnings)"
-    if result_plan.get("success"):
-        return "ok"
-    return f"failed ({result_plan.get('failure') or 'no reason given'})"
 
 
 def camera_pose(value):
@@ -402,7 +395,7 @@ def demo(
     write result.json, overlay.png, view.html and the scene folder."""
     from services.common.schemas import GroundRequest
     from services.common.settings import Settings
-    from services.pipeline.report import arrays_from_artifacts, overlay_png
+    from services.pipeline.report import arrays_from_artifacts, overlay_png, plan_verdict
     from services.pipeline.runner import context_for, run_embedded
     from services.pipeline.viewer import write_viewer
     from services.simulator.io import write_scene

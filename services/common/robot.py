@@ -35,6 +35,19 @@ FINGER_Z = 0.0584  # m, finger base along the hand's z
 TCP_Z = 0.105  # m, fingertip centre along the hand's z
 
 
+def start_configuration(q, name: str = "start_q") -> np.ndarray:
+    """(9,) arm joints + finger openings from 7 arm joints (fingers fully open) or all 9; raises
+    ``InvalidInputError`` naming ``name`` for anything else or a non-finite value."""
+    from services.common.errors import InvalidInputError
+
+    a = np.asarray(q, dtype=np.float64)
+    if a.shape == (7,):
+        a = np.concatenate([a, [MAX_OPENING / 2, MAX_OPENING / 2]])
+    if a.shape != (9,) or not np.isfinite(a).all():
+        raise InvalidInputError(name, f"expected 7 or 9 finite joint positions, got {np.shape(q)}")
+    return a
+
+
 def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix (3, 3) of ``angle`` rad about the unit ``axis`` (Rodrigues)."""
     x, y, z = axis

@@ -12,6 +12,16 @@ from services.common.camera import project
 COLORS = {"tool_grasp": (40, 200, 80), "tool_function": (230, 60, 50), "target_function": (50, 120, 240)}
 
 
+def plan_verdict(result_plan: dict | None, requested: bool = True) -> str:
+    """``ok``, ``failed (reason)`` or ``not requested``: a plan that was asked for is never ``none`` (the
+    CLI, the viewer and the Rerun summary say it the same way)."""
+    if result_plan is None:
+        return "not requested" if not requested else "failed (none was made: see the result's warnings)"
+    if result_plan.get("success"):
+        return "ok"
+    return f"failed ({result_plan.get('failure') or 'no reason given'})"
+
+
 def visible(points: np.ndarray, depth: np.ndarray, K, tolerance: float = 0.01) -> np.ndarray:
     """Pixel coordinates (M, 2) int of the camera-frame ``points`` (N, 3) that the camera sees: inside the
     image and not behind the observed ``depth`` (H, W) m by more than ``tolerance`` (pixels without depth

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from services.common.observation import rle_decode
-from services.common.robot import ARM_JOINTS, Kinematics
-from services.pipeline.viewer import MESH_COLORS, REGION_COLORS, robot_link_poses
+from services.common.robot import ARM_JOINTS
+from services.pipeline.report import plan_verdict
+from services.pipeline.viewer import MESH_COLORS, REGION_COLORS, kinematics, robot_link_poses
 
 # The registered meshes' base-frame GLBs are turned to glTF's y-up (grounder/export.GLTF_FROM_BASE); this turns
 # them back (y → z) in the recording.
@@ -62,13 +63,12 @@ def write_rrd(result: dict, get_bytes, get_arrays, path: Path) -> Path:
     rec = rr.RecordingStream("grow2", recording_id=None)
     rec.save(str(path))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    status = "ok" if plan.get("success") else (f"failed ({plan.get('failure')})" if plan else "not requested")
     rec.log(
         "summary",
         rr.TextDocument(
             f"# {result['instruction']}\n\ntool **{sel['tool']}** (grasp {sel['grasp_part']}, act "
             f"{sel['function_part']}) → target **{sel['target']}** ({sel['target_part']}), task "
-            f"{sel['task_type']}\n\nplan: {status}",
+            f"{sel['task_type']}\n\nplan: {plan_verdict(result.get('plan'), requested=False)}",
             media_type=rr.MediaType.MARKDOWN,
         ),
         static=True,
@@ -128,7 +128,7 @@ def write_rrd(result: dict, get_bytes, get_arrays, path: Path) -> Path:
     frames = robot_link_poses(plan)
     if frames is not None:
         links, poses, times, attach, hand = frames
-        for name, (stl, origin) in Kinematics().meshes.items():
+        for name, (stl, origin) in kinematics().meshes.items():
             rec.log(
                 f"world/robot/{name}/mesh",
                 rr.Transform3D(translation=origin[:3, 3], mat3x3=origin[:3, :3]),

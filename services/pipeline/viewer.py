@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from services.common.camera import transform_points
 from services.common.robot import Kinematics
+from services.pipeline.report import plan_verdict
 
 ASSETS = Path(__file__).resolve().parents[1] / "common" / "assets" / "three"
 SCRIPTS = ("three.min.js", "OrbitControls.js", "STLLoader.js", "PLYLoader.js")
@@ -36,7 +38,8 @@ def _b64(a: np.ndarray) -> str:
 
 
 @lru_cache(maxsize=1)
-def _kinematics() -> Kinematics:
+def kinematics() -> Kinematics:
+    """The Panda's kinematics, parsed once per process (the viewer and the recording share them)."""
     return Kinematics()
 
 
@@ -56,7 +59,7 @@ def robot_link_poses(plan: dict) -> tuple[list[str], np.ndarray, list[float], in
     traj = (plan or {}).get("trajectory")
     if not traj or not traj.get("positions"):
         return None
-    kin = _kinematics()
+    kin = kinematics()
     q = np.asarray(traj["positions"], dtype=np.float64)
     seg = {s["name"]: (s["start"], s["end"]) for s in traj.get("segments", [])}
     attach = seg["grasp"][1] if "grasp" in seg else None
@@ -78,7 +81,7 @@ def robot_frames(plan: dict) -> dict | None:
     if got is None:
         return None
     _, poses, times, attach, hand = got
-    kin = _kinematics()
+    kin = kinematics()
     return {
         "links": [
             {"name": n, "stl": base64.b64encode(p.read_bytes()).decode(), "origin": o.tolist()}
@@ -113,7 +116,7 @@ def viewer_scene(result: dict, get_bytes, get_arrays) -> dict:
     regions, lows = [], []
     for key, r in result.get("regions", {}).items():
         a = get_arrays(r["artifacts"]["data"])
-        p = a["points_world"] if "points_world" in a else a["points"] @ T[:3, :3].T + T[:3, 3]
+        p = a["points_world"] if "points_world" in a else transform_points(T, a["points"])
         lows.append(p)
         p = p[:: max(1, int(np.ceil(len(p) / MAX_REGION_POINTS)))]
         regions.append(
@@ -131,17 +134,11 @@ def viewer_scene(result: dict, get_bytes, get_arrays) -> dict:
     if plan.get("grasp"):
         poses.append({"name": "grasp", "T": plan["grasp"]["T_world_ee"]})
     poses += [{"name": e["name"], "T": e["T_world_ee"]} for e in plan.get("ee_poses", [])]
-    if not result.get("plan"):
-        status = "not requested"
-    elif plan.get("success"):
-        status = "ok"
-    else:
-        status = f"failed ({plan.get('failure') or 'no reason given'})"
     return {
         "title": result["instruction"],
         "selection": f"tool {sel['tool']} (grasp {sel['grasp_part']}, act {sel['function_part']}) → "
         f"target {sel['target']} ({sel['target_part']}), task {sel['task_type']}",
-        "plan_status": status,
+        "plan_status": plan_verdict(result.get("plan"), requested=False),
         "camera": {"T_world_camera": T.tolist(), **obs["intrinsics"]},
         "centre": centre.tolist(),
         # Without a camera pose the scene is drawn in the camera frame and there is no table to place.

@@ -21,7 +21,7 @@ import numpy as np
 import trimesh
 
 from services.common.errors import InvalidInputError
-from services.common.robot import HOME, MAX_OPENING
+from services.common.robot import HOME, MAX_OPENING, start_configuration
 from services.planner.config import FeasibilitySettings, KeyPoseSettings
 from services.planner.grasps import AntipodalSampler, GraspSampler
 from services.planner.skills import RegionGeometry, key_poses
@@ -139,9 +139,9 @@ def check_feasibility(
             checks,
         )
     planner = PandaPlanner()
-    q0 = np.asarray(start_q, dtype=np.float64)
-    q0 = np.concatenate([q0, [0.04, 0.04]]) if q0.shape == (7,) else q0
-    screen = IKScreen(planner.world(None, target, [], point_cloud, TABLE, table_z), q0)
+    screen = IKScreen(
+        planner.world(None, target, [], point_cloud, TABLE, table_z), start_configuration(start_q)
+    )
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
     why: Counter = Counter()
     reached = None

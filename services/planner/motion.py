@@ -21,7 +21,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF
+from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF, start_configuration
 from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
 
@@ -205,13 +205,7 @@ class PandaPlanner:
         failed and the next grasp / variant is tried. Attempt k pairs grasp k mod len(grasps) with key-pose
         variant k; ``first`` is where to start (the feasibility check's reachable pair)."""
         cfg = self.cfg
-        q = np.asarray(start_q, dtype=np.float64)
-        if q.shape == (7,):
-            q = np.concatenate([q, [0.04, 0.04]])
-        if q.shape != (9,) or not np.isfinite(q).all():
-            raise InvalidInputError(
-                "start_q", f"expected 7 or 9 finite joint positions, got {np.shape(start_q)}"
-            )
+        q = start_configuration(start_q)
         if not grasps:
             raise InvalidInputError("grasps", "no grasp candidates")
         t0 = time.perf_counter()

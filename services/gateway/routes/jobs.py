@@ -58,6 +58,14 @@ def _grounded(job: dict, need: str) -> dict:
     return job
 
 
+# What the routes built from a finished job's artifacts answer besides 200.
+_FINISHED_JOB = {
+    404: NOT_FOUND[404],
+    409: {"description": "the job has not succeeded (yet), or is not a grounding job"},
+    410: {"description": "an artifact the job needs was removed by retention"},
+}
+
+
 def _from_artifacts(gw: Gateway, job: dict, make):
     """``make(result, get_bytes, get_arrays)`` on a job's result and the gateway's artifact store; 410 when
     retention removed an artifact it needs."""
@@ -74,8 +82,7 @@ def _from_artifacts(gw: Gateway, job: dict, make):
     response_class=HTMLResponse,
     responses={
         200: {"content": {"text/html": {}}, "description": "the self-contained 3D viewer page"},
-        404: NOT_FOUND[404],
-        409: {"description": "the job has not succeeded (yet)"},
+        **_FINISHED_JOB,
     },
 )
 async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
@@ -96,8 +103,7 @@ async def view(job_id: str, gw: GatewayDep, key: ApiKey) -> HTMLResponse:
     response_class=Response,
     responses={
         200: {"content": {"application/octet-stream": {}}, "description": "a Rerun recording (.rrd)"},
-        404: NOT_FOUND[404],
-        409: {"description": "the job has not succeeded (yet)"},
+        **_FINISHED_JOB,
         501: {"description": "rerun-sdk is not installed on this gateway (pip install 'grow2[rerun]')"},
     },
 )

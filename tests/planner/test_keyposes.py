@@ -81,6 +81,26 @@ def test_lift_insertion_follows_the_socket(region):
     np.testing.assert_allclose(up.M[:3, 3] - post.M[:3, 3], [0, 0, S.lift_height], atol=1e-9)
 
 
+def test_a_socket_in_two_pieces_is_entered_at_one_of_them(region):
+    # A pot has a handle on each side: the region's OBB centre lies inside the pot, between them.
+    tool = region("stick", "stick", at=(0.35, 0.3), yaw=0.2)
+    target = region("pot", "handle", at=(0.55, -0.1), yaw=0.4)
+    pieces = target.pieces()
+    assert len(pieces) == 2
+    assert sum(len(q.points) for q in pieces) == len(target.points)
+    near, far = (np.linalg.norm(q.centroid[:2]) for q in pieces)
+    assert near < far  # nearest to the robot base first
+    assert all(q.obb.extents[0] < 0.07 for q in pieces)  # one handle each, not the pot's width
+    mug = region("mug", "handle", at=(0.6, -0.05))
+    assert len(mug.pieces()) == 1
+    for variant, piece in ((0, pieces[0]), (1, pieces[1])):
+        plan = key_poses("lift", tool, tool, target, S, variant=variant)
+        c = np.array(plan.vectors["socket_vector"]["origin"])
+        np.testing.assert_allclose(c, piece.obb.center, atol=1e-9)
+        sv = np.array(plan.vectors["socket_vector"]["direction"])
+        assert abs(sv @ piece.obb.rotation[:, 2]) > 1 - 1e-9  # through that handle's loop
+
+
 def test_sweep_pushes_along_the_direction(region):
     tool = region("broom", "bristles", at=(0.4, -0.3), yaw=np.pi / 2)
     grasp = region("broom", "handle", at=(0.4, -0.3), yaw=np.pi / 2)

@@ -119,6 +119,34 @@ class RegionGeometry:
             out.insert(0, m / np.linalg.norm(m))
         return out or [self.normal()]
 
+    def pieces(self, gap: float = 0.015, min_share: float = 0.1) -> list[RegionGeometry]:
+        """The region's separate pieces — points closer than ``gap`` m are one piece; pieces with fewer than
+        ``min_share`` of the points are dropped — nearest to the robot base (the world origin, horizontally)
+        first; ``[self]`` when it is one piece (a pot's two handles are two pieces, a mug's one)."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        step = max(1, len(self.points) // 2000)  # label a subsample, then every point by its nearest
+        sub = self.points[::step]
+        if len(sub) < 2:
+            return [self]
+        tree = cKDTree(sub)
+        pairs = tree.query_pairs(gap, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(sub), len(sub)))
+        n, lab_sub = connected_components(graph, directed=False)
+        if n == 1:
+            return [self]
+        lab = lab_sub[tree.query(self.points)[1]]
+        out = [
+            RegionGeometry.from_points(self.points[lab == k], self.normals[lab == k])
+            for k in range(n)
+            if (lab == k).mean() >= min_share
+        ]
+        if len(out) <= 1:
+            return [self]
+        return sorted(out, key=lambda r: float(np.linalg.norm(r.centroid[:2])))
+
     def transformed(self, M: np.ndarray) -> RegionGeometry:
         return RegionGeometry(
             self.points @ M[:3, :3].T + M[:3, 3], self.normals @ M[:3, :3].T, self.obb.transformed(M)

@@ -14,6 +14,7 @@ from services.planner.skills.base import (
     SkillInput,
     about,
     motion,
+    pick,
     rotation_between,
     shift,
     sign,
@@ -59,7 +60,9 @@ def lift(
 ) -> KeyPosePlan:
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
     post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
-    table); post-lift: ``lift_height`` up."""
+    table); post-lift: ``lift_height`` up. A socket region in separate pieces (a pot's two handles) is
+    entered at one piece, the one nearest to the robot first; the variant enumerates them."""
+    target_fn, variant = pick(target_fn.pieces(), variant)
     tip, u = insertion_vector(tool_fn, grasp, variant)
     c, sv = socket_vector(target_fn, variant)
     R = about(sv, spin(variant)) @ rotation_between(u, sv)

@@ -238,7 +238,17 @@ def embedder():
     from pathlib import Path
 
     path = Path(pkg.__file__).resolve().parent / "model"
-    return SentenceTransformer(str(path), device="cpu")
+    model = SentenceTransformer(str(path), device="cpu")
+    _embed(model, sorted(_vocabulary()))  # one batch now, instead of one forward pass per new word in a job
+    return model
+
+
+def _vocabulary() -> set[str]:
+    """Every name and part word of the lexicon and the task tables (what the reasoner compares)."""
+    words = set(PART_LEXICON) | {p for parts in PART_LEXICON.values() for p in parts}
+    for table in (*FUNCTION_PARTS.values(), *OBJECT_PRIORS.values()):
+        words |= set(table)
+    return words
 
 
 _EMBEDDINGS: dict[str, np.ndarray] = {}  # text → unit embedding (names and part words repeat across jobs)

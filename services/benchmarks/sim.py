@@ -1,9 +1,11 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``services/common/assets/scenes-v1.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
+**Scene set** (``services/common/assets/scenes-v2.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
 seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in physics with
-one of its acceptable tools when the set is built; the tools that did are recorded.
+one of its acceptable tools when the set is built; the tools that did are recorded, with the thresholds
+and physics settings it was built with (a rebuild with other settings starts afresh). v2 is v1's recipe
+with frictionless arm joints (``PhysicsSettings.joint_friction``), under which the arm reaches its targets.
 
 **Methods** (all with the same planner and physics):
 
@@ -31,7 +33,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +45,7 @@ from services.common.episodes import (
     METHODS,
     PIPELINE_METHODS,
     SCENE_SET,
+    SCENE_SET_VERSION,
     failed_episode,
     pipeline_body,
     pipeline_record,
@@ -52,6 +55,7 @@ from services.common.episodes import plan_failure_stage as _failure_stage
 from services.common.errors import InvalidInputError
 from services.common.vocab import PLANNED_TASKS
 from services.evaluation.report import bar_chart, write_json, write_text
+from services.simulator.config import PhysicsSettings
 from services.simulator.physics.episode import run_episode
 from services.simulator.physics.tasks import TaskThresholds
 from services.simulator.scene import Scene, SceneError
@@ -266,8 +270,15 @@ def build_scene_set(
     """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON) after
     every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it."""
     th = TaskThresholds()
-    built_with = {"method": "oracle", "mode": mode, "plan_timeout": timeout, "thresholds": th.to_dict()}
-    doc = {"version": 1, "built_with": built_with, "tried": {}, "rejected": {}, "scenes": []}
+    physics = {k: v for k, v in asdict(PhysicsSettings()).items() if k != "friction"}
+    built_with = {
+        "method": "oracle",
+        "mode": mode,
+        "plan_timeout": timeout,
+        "thresholds": th.to_dict(),
+        "physics": physics,
+    }
+    doc = {"version": SCENE_SET_VERSION, "built_with": built_with, "tried": {}, "rejected": {}, "scenes": []}
     if Path(out).is_file():
         old = json.loads(Path(out).read_text())
         if old.get("built_with") == built_with:

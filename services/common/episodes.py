@@ -35,7 +35,8 @@ FAILURE_STAGES = (
     "lost",
 )
 # Built by ``grow2 bench sim-scenes`` (package data, so a service image has it).
-SCENE_SET = Path(__file__).resolve().parent / "assets" / "scenes-v1.json"
+SCENE_SET_VERSION = 2  # v2: built with frictionless arm joints (PhysicsSettings.joint_friction)
+SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 
 
 def load_scene_set(path: Path = SCENE_SET) -> dict:

@@ -42,6 +42,10 @@ class PhysicsSettings:
     arm_stiffness: float = 1e3
     arm_damping: float = 1e2
     arm_force_limit: float = 100.0
+    # PhysX's default articulation joint friction (0.05) holds a PD-driven arm several mrad off its target (a
+    # few mm at the hand, enough for fingertips to miss a 3 mm part lying flat); the real Panda's joint
+    # controllers reach their targets, so the joints are frictionless.
+    joint_friction: float = 0.0
     finger_stiffness: float = 1e3
     finger_damping: float = 1e2
     finger_force_limit: float = 100.0

@@ -114,6 +114,31 @@ def test_the_panda_holds_home_under_gravity_compensation():
     assert np.abs(q[:7] - HOME[:7]).max() < 1e-3
 
 
+def test_the_panda_reaches_a_target_it_was_driven_to():
+    # Moved there (not placed): PhysX's default joint friction used to hold the arm mrad off its target.
+    from services.common.robot import Kinematics
+
+    w = PhysicsWorld()
+    p = w.add_panda(HOME)
+    w.settle(0.2)
+    goal = HOME[:7] + np.array([0.3, 0.25, -0.2, -0.3, 0.2, 0.2, 0.3])
+    steps = 400
+    for k in range(steps):
+        p.command(
+            HOME[:7] + (k + 1) / steps * (goal - HOME[:7]),
+            (goal - HOME[:7]) / (steps * w.settings.timestep),
+            0.04,
+        )
+        w.step()
+    for _ in range(250):  # 0.5 s holding still
+        p.command(goal, np.zeros(7), 0.04)
+        w.step()
+    q = np.array([p.qpos()[f"panda_joint{i}"] for i in range(1, 8)])
+    assert np.abs(q - goal).max() < 2e-4  # rad
+    hand = Kinematics().fk(goal)["panda_hand"][:3, 3]
+    assert np.linalg.norm(p.link_pose("panda_hand")[:3, 3] - hand) < 2e-4  # m
+
+
 def test_the_task_checks_are_the_planned_tasks():
     assert sorted(tasks()) == sorted(PLANNED_TASKS)
 

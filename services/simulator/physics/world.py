@@ -105,6 +105,8 @@ class Panda:
                 shape.set_physical_material(mat)
         for n in ARM_JOINTS:
             self.joints[n].set_drive_property(s.arm_stiffness, s.arm_damping, s.arm_force_limit)
+        for j in self.joints.values():
+            j.set_friction(s.joint_friction)
         for n in FINGER_JOINTS:
             self.joints[n].set_drive_property(s.finger_stiffness, s.finger_damping, s.finger_force_limit)
         self.order = [j.name for j in self.robot.get_active_joints()]

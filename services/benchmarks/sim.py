@@ -257,6 +257,12 @@ class SimBenchSettings:
             raise ValueError(f"mode must be attached or physical, got {self.mode!r}")
 
 
+def _admitted(doc: dict) -> dict[str, int]:
+    """Admitted scenes per task, over every task of the set (a build of some tasks keeps the others')."""
+    names = [t for t in PLANNED_TASKS if t in doc["tried"] or any(x["task"] == t for x in doc["scenes"])]
+    return {t: sum(x["task"] == t for x in doc["scenes"]) for t in names}
+
+
 def build_scene_set(
     out: Path,
     tasks: tuple[str, ...] = PLANNED_TASKS,
@@ -308,12 +314,12 @@ def build_scene_set(
                 got += 1
             else:
                 doc["rejected"].setdefault(task, []).append(seed)
-            doc["admitted"] = {t: sum(x["task"] == t for x in doc["scenes"]) for t in tasks}
+            doc["admitted"] = _admitted(doc)
             write_json(out, doc)
             if progress:
                 progress(f"{task} seed {seed}: {'admitted ' + ','.join(ok) if ok else 'rejected'}")
             seed += 1
-    doc["admitted"] = {t: sum(x["task"] == t for x in doc["scenes"]) for t in tasks}
+    doc["admitted"] = _admitted(doc)
     doc["seconds"] = round(doc.get("seconds", 0.0) + time.perf_counter() - t0, 1)
     write_json(out, doc)
     return doc

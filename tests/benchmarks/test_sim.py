@@ -17,7 +17,12 @@ def test_scene_set_admission_benchmark_run_and_resume(tmp_path):
     sset = tmp_path / "scenes.json"
     doc = build_scene_set(sset, ("pound",), per_task=1, first_seed=1, max_seeds=4)
     assert doc["admitted"] == {"pound": 1} and doc["scenes"][0]["tools_ok"]
-    assert json.loads(sset.read_text())["built_with"]["method"] == "oracle"
+    built = json.loads(sset.read_text())["built_with"]
+    assert built["method"] == "oracle" and built["physics"]["joint_friction"] == 0.0
+    # a build of another task keeps this one's count (tries one seed of sweep, admitted or not)
+    more = build_scene_set(sset, ("sweep",), per_task=1, first_seed=0, max_seeds=1)
+    assert more["admitted"]["pound"] == 1 and set(more["admitted"]) == {"pound", "sweep"}
+    assert [x for x in more["scenes"] if x["task"] == "pound"] == doc["scenes"]
     cfg = SimBenchSettings(("oracle", "random-tool"), ("pound",), scenes=1, trials=1, scene_set=sset)
     out = tmp_path / "run"
     summary = run(out, cfg)

@@ -380,9 +380,22 @@ def find_target(instruction: str, names: list[str]) -> str:
     """The object the instruction names (longest name found in it, else the most similar name)."""
     text = instruction.lower()
     hits = [n for n in names if re.search(rf"\b{re.escape(n.lower())}s?\b", text)]
+    # A name used as the verb ("hammer the peg", "brush the crumbs") or named as the instrument ("with the
+    # hammer", "use a spoon") is not what is acted on, when another name is in the instruction.
+    task_words = {w for ws in TASK_WORDS.values() for w in ws}
+    lead = re.search(r"[a-z]+", text)
+
+    def as_target(n: str) -> bool:
+        k = re.escape(n.lower())
+        spans = {m.start() for m in re.finditer(rf"\b{k}s?\b", text)}
+        if lead is not None and lead.group() == n.lower() and n.lower() in task_words:
+            spans.discard(lead.start())
+        instrument = rf"\b(?:with|use|using)\s+(?:(?:the|a|an|my|this|that)\s+)?(?P<name>{k})s?\b"
+        return bool(spans - {m.start("name") for m in re.finditer(instrument, text)})
+
+    hits = [n for n in hits if as_target(n)] or hits
     if hits:
         return max(hits, key=len)
-    task_words = {w for ws in TASK_WORDS.values() for w in ws}
     words = [w for w in re.findall(r"[a-z]+", text) if len(w) > 2 and w not in STOPWORDS | task_words]
     sims = np.array([max(similarity(w, [n.lower()])[0] for w in words) if words else 0.0 for n in names])
     return names[int(np.argmax(sims))]

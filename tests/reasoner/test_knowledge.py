@@ -74,6 +74,12 @@ def test_lift_prefers_a_thin_rod_and_sweep_a_flat_wide_one():
 
 def test_target_by_name_or_plural_and_deterministic_choice():
     assert find_target("sweep the blocks to the left", ["ball", "block", "broom"]) == "block"
+    # a name that is the verb or the instrument is not the target when another name is there
+    assert find_target("hammer the peg down", ["peg", "hammer", "mug"]) == "peg"
+    assert find_target("  Brush the crumbs off", ["crumbs", "brush"]) == "crumbs"
+    assert find_target("hit the nail with a hammer", ["nail", "hammer"]) == "nail"
+    assert find_target("use the hammer to drive the nail", ["hammer", "nail"]) == "nail"
+    assert find_target("hammer it", ["hammer", "peg"]) == "hammer"  # nothing else named
     cands = [
         _cand("cake", (0.16, 0.16, 0.08)),
         _cand("knife", (0.23, 0.03, 0.018)),

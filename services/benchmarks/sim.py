@@ -33,7 +33,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -276,13 +276,12 @@ def build_scene_set(
     """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON) after
     every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it."""
     th = TaskThresholds()
-    physics = {k: v for k, v in asdict(PhysicsSettings()).items() if k != "friction"}
     built_with = {
         "method": "oracle",
         "mode": mode,
         "plan_timeout": timeout,
         "thresholds": th.to_dict(),
-        "physics": physics,
+        "physics": PhysicsSettings().to_dict(),
     }
     doc = {"version": SCENE_SET_VERSION, "built_with": built_with, "tried": {}, "rejected": {}, "scenes": []}
     if Path(out).is_file():

@@ -41,6 +41,7 @@ TASK_WORDS: dict[str, tuple[str, ...]] = {
     "spread": ("spread", "butter", "jam", "smooth"),
     "pry": ("pry", "lever", "pop", "open"),
 }
+_TASK_WORD_SET = frozenset(w for ws in TASK_WORDS.values() for w in ws)
 # Order of precedence when several task words appear ("lever the lid" is pry, not lift).
 TASK_ORDER = ("pry", "spread", "scoop", "stir", "poke", "press", "pour", "sweep", "cut", "pound", "lift")
 
@@ -382,13 +383,12 @@ def find_target(instruction: str, names: list[str]) -> str:
     hits = [n for n in names if re.search(rf"\b{re.escape(n.lower())}s?\b", text)]
     # A name used as the verb ("hammer the peg", "brush the crumbs") or named as the instrument ("with the
     # hammer", "use a spoon") is not what is acted on, when another name is in the instruction.
-    task_words = {w for ws in TASK_WORDS.values() for w in ws}
     lead = re.search(r"[a-z]+", text)
 
     def as_target(n: str) -> bool:
         k = re.escape(n.lower())
         spans = {m.start() for m in re.finditer(rf"\b{k}s?\b", text)}
-        if lead is not None and lead.group() == n.lower() and n.lower() in task_words:
+        if lead is not None and lead.group() == n.lower() and n.lower() in _TASK_WORD_SET:
             spans.discard(lead.start())
         instrument = rf"\b(?:with|use|using)\s+(?:(?:the|a|an|my|this|that)\s+)?(?P<name>{k})s?\b"
         return bool(spans - {m.start("name") for m in re.finditer(instrument, text)})
@@ -396,7 +396,7 @@ def find_target(instruction: str, names: list[str]) -> str:
     hits = [n for n in hits if as_target(n)] or hits
     if hits:
         return max(hits, key=len)
-    words = [w for w in re.findall(r"[a-z]+", text) if len(w) > 2 and w not in STOPWORDS | task_words]
+    words = [w for w in re.findall(r"[a-z]+", text) if len(w) > 2 and w not in STOPWORDS | _TASK_WORD_SET]
     sims = np.array([max(similarity(w, [n.lower()])[0] for w in words) if words else 0.0 for n in names])
     return names[int(np.argmax(sims))]
 

@@ -6,7 +6,7 @@ defaults, so the same request gives the same scene everywhere.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,10 @@ class PhysicsSettings:
     grasp_max_angle_deg: float = 85.0  # contact normal vs the finger's closing axis
     attach_stiffness: float = 1e6  # the attached mode's hand–tool drive
     attach_damping: float = 1e4
+
+    def to_dict(self) -> dict:
+        """The settings as printed with every result and recorded in a scene set (the material table aside)."""
+        return {k: v for k, v in asdict(self).items() if k != "friction"}
 
     def material_friction(self, material: str) -> tuple[float, float]:
         table = self.friction or {"hard": (0.6, 0.5), "soft": (0.9, 0.8)}

@@ -39,6 +39,7 @@ class RegionGeometry:
     points: np.ndarray
     normals: np.ndarray
     obb: OBB
+    _pieces: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_region(cls, region) -> RegionGeometry:
@@ -122,7 +123,14 @@ class RegionGeometry:
     def pieces(self, gap: float = 0.015, min_share: float = 0.1) -> list[RegionGeometry]:
         """The region's separate pieces — points closer than ``gap`` m are one piece; pieces with fewer than
         ``min_share`` of the points are dropped — nearest to the robot base (the world origin, horizontally)
-        first; ``[self]`` when it is one piece (a pot's two handles are two pieces, a mug's one)."""
+        first; ``[self]`` when it is one piece (a pot's two handles are two pieces, a mug's one). Computed
+        once per region and arguments (every key-pose variant of a plan asks again)."""
+        key = (gap, min_share)
+        if key not in self._pieces:
+            self._pieces[key] = self._split(gap, min_share)
+        return self._pieces[key]
+
+    def _split(self, gap: float, min_share: float) -> list[RegionGeometry]:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree

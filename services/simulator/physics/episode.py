@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import gc
 import time
-from dataclasses import asdict
 
 from services.common.episodes import failed_episode
 from services.common.errors import InvalidInputError
@@ -71,7 +70,7 @@ def run_episode(
             **res.to_dict(),
             "execution": ex.to_dict(),
             "thresholds": th.to_dict(),
-            "physics": {k: v for k, v in asdict(s).items() if k != "friction"},
+            "physics": s.to_dict(),
             "seconds": round(time.perf_counter() - t0, 3),
         }
         if frames:

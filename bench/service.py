@@ -162,6 +162,17 @@ def main() -> None:
             f"  {'sum of stages':16s}{se:10.1f}{ss:10.1f}   between stages (hops, joins): "
             f"embedded {pe - se:.1f} ms, service job {pj - ss:.1f} ms"
         )
+        # The same without the stages' own compute: wall − Σ stage spans, paired per run. Stage spans differ
+        # between the two for reasons that are not orchestration (which process has which libraries loaded,
+        # threads of one process vs two), so this is the overhead of the path itself.
+        outside = [
+            (s - sum(tv.values()) - e + sum(te.values())) * 1000
+            for e, s, te, tv in zip(emb, svc, emb_t[1:], svc_t[1:], strict=True)
+        ]
+        print(
+            f"added outside the stages (hops, joins, store, HTTP; paired median) {statistics.median(outside):6.1f} ms"
+            f"  p90 {statistics.quantiles(outside, n=10)[-1]:.1f} ms"
+        )
         # Concurrency: submit all at once, wait, check each job ended once.
         t0 = time.perf_counter()
         with ThreadPoolExecutor(args.concurrent) as pool:

@@ -226,11 +226,12 @@ class Gateway:
 
         threading.Thread(target=loop, daemon=True, name="grow2-benchmark-feeder").start()
 
-    def get_job(self, job_id: str, key: str | None = None) -> dict:
+    def get_job(self, job_id: str, key: str | None = None, raw_result: bool = False) -> dict:
         """The job (the store applies the stall rule); 404 when there is none or ``key`` does not own it
-        (another key's job is indistinguishable from a missing one)."""
+        (another key's job is indistinguishable from a missing one). ``raw_result``: the result may be its
+        stored JSON text (``RawJSON``), for routes that only pass it on (``routes.job_response``)."""
         try:
-            job = self.store.get(job_id) if len(job_id) <= 64 else None
+            job = self.store.get(job_id, raw_result) if len(job_id) <= 64 else None
         except Exception as exc:
             raise unavailable("job store", exc) from None
         if job is None or (key is not None and job.get("key", key) != key):
@@ -246,12 +247,14 @@ class Gateway:
         except Exception as exc:
             raise unavailable("job store", exc) from None
 
-    async def wait_final(self, job_id: str, wait: float, key: str | None = None) -> dict:
+    async def wait_final(
+        self, job_id: str, wait: float, key: str | None = None, raw_result: bool = False
+    ) -> dict:
         """The job once it has ended, or as it is after ``wait`` s. Woken by the job's final write (no
         polling); re-read at least every 2 s so a stalled job is failed rather than waited on."""
         deadline = time.monotonic() + wait
         while True:
-            job = self.get_job(job_id, key)
+            job = self.get_job(job_id, key, raw_result)
             left = deadline - time.monotonic()
             if job["status"] in FINAL or left <= 0:
                 return job

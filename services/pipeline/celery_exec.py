@@ -3,6 +3,10 @@ sends the next (continuation style, so no task ever waits on another). A fan-out
 the stage's tasks and whose body is a join task that sends the stage after it. Tasks are sent by name, so the
 gateway imports no service; workers resolve stage functions only when they run them.
 
+Only a chord's items store a Celery result (the chord counts them); every other send says
+``ignore_result``: progress lives in the job store, and a stored result costs the sender a SUBSCRIBE and the
+worker a SET + PUBLISH per task.
+
 Idempotency: outputs are stored per (job, stage, item) before the task is acknowledged, so a redelivered
 task (worker killed, Redis restarted) returns the stored output and only re-sends the continuation.
 """
@@ -15,6 +19,7 @@ import os
 import socket
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor, wait
 
 from celery import Celery, chord
 
@@ -23,12 +28,15 @@ from services.common.settings import Settings
 from services.pipeline.graph import ALL_ITEMS, BY_NAME, State, next_step
 from services.pipeline.reaper import LeaseRenewer
 from services.pipeline.runner import (
+    FANOUT_THREADS,
     StageContext,
     StageFailedError,
     describe,
     finish_job,
     load_state,
+    output_key,
     run_stage,
+    with_outputs,
 )
 
 log = logging.getLogger(__name__)
@@ -75,9 +83,14 @@ def dispatch(
         state = state if state.attempt == attempt else load_state(store, job_id, attempt)
         items = stage.fanout(state)
         if items and _one_worker(store, stage.queue):
-            # One worker serves the queue: the items would run one after the other anyway, so one task runs
-            # them all and continues (no chord, no join round trip, no result backend).
-            app.send_task(f"grow2.stage.{stage.name}", args=[job_id, ALL_ITEMS, attempt], queue=stage.queue)
+            # One worker serves the queue: one task runs every item (on threads) and continues (no chord,
+            # no join round trip, no result backend).
+            app.send_task(
+                f"grow2.stage.{stage.name}",
+                args=[job_id, ALL_ITEMS, attempt],
+                queue=stage.queue,
+                ignore_result=True,
+            )
             return True
         if items:
             header = [
@@ -93,7 +106,9 @@ def dispatch(
     if step is None:
         return False
     stage, attempt = step
-    app.send_task(f"grow2.stage.{stage.name}", args=[job_id, None, attempt], queue=stage.queue)
+    app.send_task(
+        f"grow2.stage.{stage.name}", args=[job_id, None, attempt], queue=stage.queue, ignore_result=True
+    )
     return True
 
 
@@ -105,30 +120,62 @@ def register_tasks(
     ``local_queues``: the queues this worker consumes. When the next stage is a single task on one of them,
     it runs here at once instead of going through the broker (at most ``MAX_INLINE`` in a row, to stay far
     inside the task's time limit); so does a fan-out on one of them when no other live worker serves that
-    queue (its items run one after the other, as they would on this worker anyway). That is the same worker that would receive it, minus one round trip;
-    a redelivered task re-runs nothing (outputs are stored) and continues the same way.
+    queue (its items run on ``FANOUT_THREADS`` threads here, as the embedded executor runs them). That is
+    the same worker that would receive it, minus one round trip; a redelivered task re-runs nothing (outputs
+    are stored) and continues the same way. The state passed along is the one this process read plus the
+    outputs it stored, so a stage run inline does not read every output back.
     """
     transient = transient_errors()
     local = frozenset(local_queues)
     lease_period = max(1.0, lease / 4)
 
+    pool: list[ThreadPoolExecutor] = []  # made on first use: a fan-out's items run on it, as embedded
+
+    def run_items(job_id: str, stage_name: str, attempt: int, state: State) -> State | None:
+        """Every item of a fan-out stage in this process, ``FANOUT_THREADS`` at a time, each seeing the state
+        before the stage (as chord items and embedded items do). Returns the state with their outputs, or
+        None when the job ended. Waits for every item before an error propagates."""
+        items = BY_NAME[stage_name].fanout(state)
+        if not pool:
+            pool.append(ThreadPoolExecutor(FANOUT_THREADS, thread_name_prefix="grow2-item"))
+        futures = [
+            pool[0].submit(run_stage, ctx, store, job_id, stage_name, it, transient, attempt, state)
+            for it in items
+        ]
+        wait(futures)
+        outs = [f.result() for f in futures]  # the first error, if any, propagates here
+        if any(o is None for o in outs):
+            return None  # the job ended (cancelled or failed)
+        return with_outputs(
+            state, {output_key(stage_name, it, attempt): o for it, o in zip(items, outs, strict=True)}
+        )
+
     def advance(job_id: str, after: str, attempt: int, state: State | None = None, depth: int = 0) -> None:
+        """Continue after ``after``: the next stage here when it is on a local queue (``state`` is what this
+        process knows: it stored the outputs it adds), else send it; finish when none is left."""
         state = state or load_state(store, job_id, attempt)
         step = next_step(after, state)
         if step is not None and step[0].queue in local and depth < MAX_INLINE:
             nxt, k = step
+            st = (
+                state
+                if state.attempt == k
+                else State.at(job_id, state.request, state.raw or state.outputs, k)
+            )
             if nxt.fanout is None:
-                if run_stage(ctx, store, job_id, nxt.name, None, transient=transient, attempt=k) is not None:
-                    advance(job_id, nxt.name, k, None, depth + 1)
+                out = run_stage(ctx, store, job_id, nxt.name, None, transient, k, st)
+                if out is not None:
+                    advance(
+                        job_id, nxt.name, k, with_outputs(st, {output_key(nxt.name, None, k): out}), depth + 1
+                    )
                 return
             if _one_worker(store, nxt.queue):  # its items would queue up here anyway
-                for it in nxt.fanout(load_state(store, job_id, k)):
-                    if run_stage(ctx, store, job_id, nxt.name, it, transient=transient, attempt=k) is None:
-                        return  # the job ended (cancelled or failed)
-                advance(job_id, nxt.name, k, None, depth + 1)
+                after_items = run_items(job_id, nxt.name, k, st)
+                if after_items is not None:
+                    advance(job_id, nxt.name, k, after_items, depth + 1)
                 return
         if not dispatch(app, store, job_id, after, state, attempt):
-            finish_job(ctx, store, job_id)
+            finish_job(ctx, store, job_id, state)
 
     def on_transient(task, job_id: str, where: str, exc: BaseException):
         if task.request.retries >= MAX_RETRIES:
@@ -141,16 +188,20 @@ def register_tasks(
         def run(self, job_id: str, item: str | None = None, attempt: int = 1) -> None:
             try:
                 with LeaseRenewer(store, job_id, lease_period):  # also over the stages run inline after it
+                    state = load_state(store, job_id, attempt)
                     if item == ALL_ITEMS:
-                        state = load_state(store, job_id, attempt)
-                        for it in BY_NAME[stage_name].fanout(state):
-                            if run_stage(ctx, store, job_id, stage_name, it, transient, attempt) is None:
-                                return None  # the job ended
-                        advance(job_id, stage_name, attempt)
+                        after_items = run_items(job_id, stage_name, attempt, state)
+                        if after_items is not None:
+                            advance(job_id, stage_name, attempt, after_items)
                         return None
-                    out = run_stage(ctx, store, job_id, stage_name, item, transient, attempt)
+                    out = run_stage(ctx, store, job_id, stage_name, item, transient, attempt, state)
                     if out is not None and item is None:
-                        advance(job_id, stage_name, attempt)
+                        advance(
+                            job_id,
+                            stage_name,
+                            attempt,
+                            with_outputs(state, {output_key(stage_name, None, attempt): out}),
+                        )
             except StageFailedError:
                 return None
             except transient as exc:

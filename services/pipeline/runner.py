@@ -16,11 +16,13 @@ from typing import Any
 
 from services.common.artifacts import ArtifactStore
 from services.common.jobs import FINAL, JobStore
+from services.common.schemas import JobOut
 from services.common.settings import Settings
 from services.common.vocab import attempt_key
 from services.pipeline.graph import BY_NAME, State, finish_fn, next_step, resolve
 
 log = logging.getLogger(__name__)
+FANOUT_THREADS = 4  # a fan-out's items run on this many threads in one process (both executors)
 
 
 class StageContext:
@@ -63,6 +65,18 @@ def load_state(store: JobStore, job_id: str, attempt: int | None = None) -> Stat
     return State.at(job_id, store.request(job_id), store.outputs(job_id), attempt)
 
 
+def with_outputs(state: State, outputs: dict[str, Any]) -> State:
+    """``state`` plus stored outputs (full keys, as ``output_key`` names them) that this process wrote or
+    read back: the next stage's state without reading every output from the store again."""
+    return State.at(state.job_id, state.request, {**(state.raw or state.outputs), **outputs}, state.attempt)
+
+
+def output_key(stage_name: str, item: str | None, attempt: int) -> str:
+    """The stored key of a (stage, item) of closed-loop attempt ``attempt``."""
+    stored = attempt_key(stage_name, attempt)
+    return stored if item is None else f"{stored}/{item}"
+
+
 def run_stage(
     ctx: StageContext,
     store: JobStore,
@@ -71,10 +85,15 @@ def run_stage(
     item: str | None = None,
     transient: tuple[type[BaseException], ...] = (),
     attempt: int = 1,
+    state: State | None = None,
 ) -> Any:
-    """Run one (stage, item) of closed-loop attempt ``attempt`` of a job; returns its output, or None when
-    the job has already ended. Stored as ``attempt_key(stage, attempt)[/item]``, so a redelivered task of
-    attempt 2 returns attempt 2's output and never redoes attempt 1.
+    """Run one (stage, item) of closed-loop attempt ``attempt`` of a job; returns its stored output, or None
+    when the job has already ended. Stored as ``attempt_key(stage, attempt)[/item]``, so a redelivered task
+    of attempt 2 returns attempt 2's output and never redoes attempt 1.
+
+    ``state``: the job's state of that attempt when the caller has it (it read it, or built it with
+    :func:`with_outputs` from what it stored); otherwise it is read from the store. When another process
+    stored this (stage, item) first, its output is the one returned.
 
     Errors in ``transient`` propagate (the executor retries); any other error fails the job and raises
     :class:`StageFailedError`.
@@ -82,7 +101,8 @@ def run_stage(
     job = store.get(job_id)
     if job is None or job["status"] in FINAL:
         return None
-    state = load_state(store, job_id, attempt)
+    if state is None or state.attempt != attempt:
+        state = load_state(store, job_id, attempt)
     stored = attempt_key(stage_name, attempt)
     key = stored if item is None else f"{stored}/{item}"
     if key in state.raw:
@@ -100,19 +120,41 @@ def run_stage(
         log.warning("job %s failed in %s", job_id, key, exc_info=True)
         store.finish(job_id, "failed", error=reason)
         raise StageFailedError(reason) from exc
-    store.stage_end(job_id, stored, item, out, time.perf_counter() - t0)
+    if not store.stage_end(job_id, stored, item, out, time.perf_counter() - t0):
+        out = store.outputs(job_id).get(key, out)  # a redelivered copy stored first: keep one answer
     return out
 
 
-def finish_job(ctx: StageContext, store: JobStore, job_id: str) -> None:
-    """Assemble the result from the state and write the final status (once)."""
-    state = load_state(store, job_id)
+@lru_cache(maxsize=1)
+def _result_adapter():
+    from pydantic import TypeAdapter
+
+    return TypeAdapter(JobOut.model_fields["result"].annotation)
+
+
+def wire_result(result: dict) -> dict:
+    """The result as clients get it (``JobOut.result``: a grounding result with its schema's defaults
+    filled in, any other result as it is), validated once here so that reads pass the stored text on."""
+    a = _result_adapter()
+    return a.dump_python(a.validate_python(result), mode="json")
+
+
+def finish_job(ctx: StageContext, store: JobStore, job_id: str, state: State | None = None) -> None:
+    """Assemble the result from the state (``state``: the job's outputs as the caller knows them; else read)
+    and write the final status (once)."""
+    if state is None:
+        state = load_state(store, job_id)
+    else:  # the latest attempt's view, as load_state(…, None) gives
+        state = State.at(job_id, state.request, state.raw or state.outputs)
     try:
         result = resolve(finish_fn(state))(ctx, state, store.events(job_id))
     except Exception as exc:
         store.finish(job_id, "failed", error=describe("finish", exc))
         return
-    store.finish(job_id, "succeeded", result=result)
+    try:
+        store.finish(job_id, "succeeded", result=wire_result(result))
+    except ValueError as exc:  # a NaN or infinity somewhere in the result: not JSON a client can read
+        store.finish(job_id, "failed", error=describe("finish", exc))
 
 
 def run_inline(
@@ -122,7 +164,7 @@ def run_inline(
     after: str | None = None
     attempt = 1
     own = pool is None
-    pool = pool or ThreadPoolExecutor(4, thread_name_prefix="grow2-stage")
+    pool = pool or ThreadPoolExecutor(FANOUT_THREADS, thread_name_prefix="grow2-stage")
     try:
         while True:
             job = store.get(job_id)

@@ -101,3 +101,29 @@ def test_a_jobs_artifacts_go_with_its_record_unless_a_live_job_uses_them(service
     assert not art.exists(u) and art.exists(r) and art.exists(x) and art.exists(fresh)
     assert remove_expired_job_artifacts(long, art, now=now + 1, grace=0.5) == 0  # forgotten, not retried
     assert art.exists(fresh)
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("kind", ["memory", "redis"])
+def test_a_result_is_passed_on_as_stored_and_must_be_strict_json(service_env, kind):
+    import json
+
+    from services.common.jobs import RawJSON
+    from services.gateway.routes import job_out, job_response
+
+    store = MemoryJobStore() if kind == "memory" else RedisJobStore(service_env["GROW2_BROKER_URL"])
+    result = {"regions": {"a": {"sample_world": [[0.1, -2e-7, 3.0]] * 50}}, "name": "tête", "n": None}
+    store.create("r", {"x": 1})
+    assert store.finish("r", "succeeded", result=result)
+    raw = store.get("r", raw_result=True)
+    # Redis hands back the stored text untouched; memory keeps the dict. Either way the response is the
+    # model's JSON of the job: what parsing and re-encoding would give.
+    assert isinstance(raw["result"], RawJSON) == (kind == "redis")
+    body = json.loads(job_response(raw).body)
+    assert body == job_out(store.get("r")).model_dump(mode="json") and body["result"] == result
+    assert json.loads(job_response(store.get("r")).body) == body
+    # A NaN is not JSON a client can parse: the final write refuses it and the job is not ended by it.
+    store.create("nan", {"x": 1})
+    with pytest.raises(ValueError):
+        store.finish("nan", "succeeded", result={"x": float("nan")})
+    assert store.get("nan")["status"] == "queued"

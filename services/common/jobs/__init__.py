@@ -10,8 +10,8 @@ progress for ``stall_after`` s is failed by the first read that sees it (``base.
 
 from __future__ import annotations
 
-from services.common.jobs.base import FINAL, STATUSES, JobStore, stall_error
+from services.common.jobs.base import FINAL, STATUSES, JobStore, RawJSON, stall_error
 from services.common.jobs.memory import MemoryJobStore
 from services.common.jobs.redis_store import RedisJobStore
 
-__all__ = ["FINAL", "STATUSES", "JobStore", "MemoryJobStore", "RedisJobStore", "stall_error"]
+__all__ = ["FINAL", "STATUSES", "JobStore", "MemoryJobStore", "RawJSON", "RedisJobStore", "stall_error"]

@@ -19,6 +19,16 @@ def artifact_ids(obj: Any) -> set[str]:
     return set(_ARTIFACT_ID.findall(json.dumps(obj))) if obj is not None else set()
 
 
+class RawJSON(str):
+    """A stored JSON document passed on as its text (a finished job's result read with ``raw_result``): the
+    gateway writes it into the response as it is instead of parsing and re-encoding ~100 KB per read."""
+
+
+def result_json(result: dict) -> str:
+    """A job's result as the text stores keep; a NaN or infinity is a ValueError (strict JSON only)."""
+    return json.dumps(result, allow_nan=False, separators=(",", ":"))
+
+
 def _now() -> float:
     return time.time()
 
@@ -27,7 +37,11 @@ class JobStore(Protocol):
     """See the module docstring; times are Unix seconds."""
 
     def create(self, job_id: str, request: dict, meta: dict | None = None) -> None: ...
-    def get(self, job_id: str) -> dict | None: ...
+    def get(self, job_id: str, raw_result: bool = False) -> dict | None:
+        """The job's record (``request`` left out), the stall rule applied; with ``raw_result`` a finished
+        job's result may come as :class:`RawJSON` (its stored text) instead of a dict."""
+        ...
+
     def request(self, job_id: str) -> dict: ...
     def outputs(self, job_id: str) -> dict[str, Any]: ...
     def stage_start(self, job_id: str, stage: str, item: str | None) -> bool: ...

@@ -8,7 +8,7 @@ import threading
 from collections import defaultdict
 from typing import Any
 
-from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule, artifact_ids
+from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule, artifact_ids, result_json
 
 
 class MemoryJobStore(_StallRule):
@@ -53,7 +53,7 @@ class MemoryJobStore(_StallRule):
             j = self._jobs.get(job_id)
             return None if j is None else {k: v for k, v in j.items() if k != "request"}
 
-    def get(self, job_id: str) -> dict | None:
+    def get(self, job_id: str, raw_result: bool = False) -> dict | None:  # results are kept as dicts
         j = self._get(job_id)
         if j is not None and self._stalled(j):
             self._fail_stalled(job_id)
@@ -117,6 +117,8 @@ class MemoryJobStore(_StallRule):
             j = self._jobs.get(job_id)
             if j is None or j["status"] in FINAL:
                 return False
+            if result is not None:
+                result_json(result)  # strict JSON, as the Redis store requires
             t = _now()
             j.update(status=status, result=result, error=error, updated=t, finished=t)
             self._events[job_id].append(_event("job", status=status, error=error))

@@ -9,7 +9,16 @@ import weakref
 from collections import defaultdict
 from typing import Any
 
-from services.common.jobs.base import FINAL, _event, _key, _now, _StallRule, artifact_ids
+from services.common.jobs.base import (
+    FINAL,
+    RawJSON,
+    _event,
+    _key,
+    _now,
+    _StallRule,
+    artifact_ids,
+    result_json,
+)
 
 _STAGE_END = """
 if redis.call('HSETNX', KEYS[2], ARGV[1], ARGV[2]) == 0 then return 0 end
@@ -91,14 +100,14 @@ class RedisJobStore(_StallRule):
         p.execute()
         self.reference_artifacts(artifact_ids(request), t + self.ttl)  # the uploads it reads
 
-    def get(self, job_id: str) -> dict | None:
-        j = self._get(job_id)
+    def get(self, job_id: str, raw_result: bool = False) -> dict | None:
+        j = self._get(job_id, raw_result)
         if j is not None and self._stalled(j):
             self._fail_stalled(job_id)
-            j = self._get(job_id)
+            j = self._get(job_id, raw_result)
         return j
 
-    def _get(self, job_id: str) -> dict | None:
+    def _get(self, job_id: str, raw_result: bool = False) -> dict | None:
         raw = self.r.hgetall(self._k(job_id))
         if not raw:
             return None
@@ -110,7 +119,11 @@ class RedisJobStore(_StallRule):
             "created": float(d["created"]),
             "updated": float(d["updated"]),
             "error": d.get("error") or None,
-            "result": json.loads(d["result"]) if d.get("result") else None,
+            "result": None
+            if not d.get("result")
+            else RawJSON(d["result"])
+            if raw_result
+            else json.loads(d["result"]),
         }
         if "finished" in d:
             out["finished"] = float(d["finished"])
@@ -180,7 +193,7 @@ class RedisJobStore(_StallRule):
         ]
         args = [
             status,
-            json.dumps(result) if result is not None else "",
+            result_json(result) if result is not None else "",
             error or "",
             _now(),
             job_id,

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import JSONResponse
 
 from services.common.schemas import JobOut
 from services.common.vocab import FINAL
 from services.gateway.deps import ApiKey, GatewayDep
 from services.gateway.parsing import parse_ground
 from services.gateway.responses import ERRORS, GROUND_BODY
-from services.gateway.routes import job_out, location
+from services.gateway.routes import job_response, location
 
 router = APIRouter(tags=["grounding"])
 
@@ -31,6 +30,7 @@ async def ground(
     record = await parse_ground(request, gw)
     gw.admit(key)
     job_id = gw.start(record, key)
-    job = await gw.wait_final(job_id, gw.settings.default_wait if wait is None else wait, key)
-    out = job_out(job).model_dump(mode="json")
-    return JSONResponse(out, status_code=200 if job["status"] in FINAL else 202, headers=location(job_id))
+    job = await gw.wait_final(
+        job_id, gw.settings.default_wait if wait is None else wait, key, raw_result=True
+    )
+    return job_response(job, 200 if job["status"] in FINAL else 202, location(job_id))

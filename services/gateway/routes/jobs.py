@@ -14,7 +14,7 @@ from services.common.vocab import FINAL
 from services.gateway.deps import ApiKey, GatewayDep
 from services.gateway.parsing import parse_ground
 from services.gateway.responses import ERRORS, GROUND_BODY, NOT_FOUND
-from services.gateway.routes import job_out, location
+from services.gateway.routes import job_out, job_response, location
 from services.gateway.runtime import Gateway, unavailable
 
 router = APIRouter(tags=["jobs"])
@@ -32,9 +32,9 @@ async def submit_job(request: Request, gw: GatewayDep, key: ApiKey):
 
 
 @router.get("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-def job_status(job_id: str, gw: GatewayDep, key: ApiKey) -> JobOut:
+def job_status(job_id: str, gw: GatewayDep, key: ApiKey) -> Response:
     """Status, current stage, error or result (404 for another key's job)."""
-    return job_out(gw.get_job(job_id, key))
+    return job_response(gw.get_job(job_id, key, raw_result=True))
 
 
 @router.delete("/v1/jobs/{job_id}", response_model=JobOut, responses=NOT_FOUND)

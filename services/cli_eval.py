@@ -185,6 +185,13 @@ def bench_sim(
         Path | None, typer.Option(help="Scene set JSON (default services/common/assets/scenes-v2.json).")
     ] = None,
     reconstructor: Annotated[str | None, typer.Option(help="The pipeline's reconstructor.")] = None,
+    keep_artifacts: Annotated[
+        bool,
+        typer.Option(
+            help="Keep each pipeline episode's artifacts (masks, meshes, regions) under OUT/artifacts; by "
+            "default they are removed once its record is written (up to ~120 MB an episode)."
+        ),
+    ] = False,
 ) -> None:
     """Run methods over the scene set in SAPIEN physics; resumable (finished episodes are not re-run)."""
     from rich.progress import Progress
@@ -204,6 +211,7 @@ def bench_sim(
             mode,
             options=opts,
             scene_set=scene_set or SCENE_SET,
+            keep_artifacts=keep_artifacts,
         )
     except ValueError as exc:
         _fail(str(exc))

@@ -243,6 +243,7 @@ class SimBenchSettings:
     plan_timeout: float = 10.0
     options: dict = field(default_factory=dict)  # the pipeline's job options (e.g. reconstructor)
     scene_set: Path = SCENE_SET
+    keep_artifacts: bool = False  # a pipeline episode's artifacts stay in out/artifacts (else removed)
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
@@ -377,7 +378,12 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                 done[(r["method"], r["task"], r["seed"], r["trial"])] = r
     th = TaskThresholds()
     ctx = context_for(Settings(broker_url=None, artifacts_dir=out / "artifacts"))
-    rss0, rss10, ran = rss_mb(), None, 0  # memory: at the start, once models and caches are warm, at the end
+    rss0, rss10, ran, freed = (
+        rss_mb(),
+        None,
+        0,
+        0,
+    )  # memory: at the start, once models and caches are warm, at the end
     t0 = time.perf_counter()
     records = []
     for method in cfg.methods:
@@ -404,6 +410,8 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                         )
                     else:
                         rec = _pipeline_episode(ctx, scene, entry, cfg, trial, PIPELINE_METHODS[method])
+                        if not cfg.keep_artifacts:  # the record is what the benchmark keeps
+                            freed += ctx.artifacts.sweep(max_age=-1.0, max_bytes=0)["removed"]
                     if rec.get("key_frames"):
                         from services.simulator.physics.pictures import episode_pictures
 
@@ -433,6 +441,9 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
         "seconds": round(time.perf_counter() - t0, 1),
         "rss_mb": {"start": rss0, "after_10_episodes": rss10, "end": rss_mb(), "episodes_run": ran},
         "scene_set": str(cfg.scene_set.name),
+        "artifacts": "kept in artifacts/"
+        if cfg.keep_artifacts
+        else f"removed after each episode ({freed} files)",
     }
     write_json(out / "results.json", summary)
     write_text(out / "table.md", table(summary))

@@ -76,3 +76,20 @@ def test_the_committed_scene_set_still_passes_its_oracle(tmp_path):
     summary = run(tmp_path / "run", cfg)
     per = summary["methods"]["oracle"]
     assert per["average"] == 1.0, {t: per[t] for t in cfg.tasks}
+
+
+def test_a_pipeline_episode_leaves_no_artifacts_unless_asked(tmp_path):
+    def files(out):
+        return [p for p in (out / "artifacts").glob("??/*") if p.suffix != ".type"]
+
+    for keep in (False, True):
+        out = tmp_path / f"keep-{keep}"
+        cfg = SimBenchSettings(("pipeline",), ("pound",), scenes=1, trials=1, keep_artifacts=keep)
+        summary = run(out, cfg)
+        (rec,) = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
+        assert rec["method"] == "pipeline" and "success" in rec
+        if keep:
+            assert len(files(out)) > 10 and summary["artifacts"] == "kept in artifacts/"
+        else:  # the record and the pictures stay; masks, meshes and regions go
+            assert files(out) == [] and summary["artifacts"].startswith("removed after each episode")
+            assert all((out / p).exists() for p in rec.get("pictures", []))

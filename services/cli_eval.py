@@ -148,6 +148,13 @@ def bench_sim_scenes(
     tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
     first_seed: Annotated[int, typer.Option(help="First seed tried.")] = 0,
     max_seeds: Annotated[int, typer.Option(help="Seeds tried per task at most.")] = 200,
+    retry_rejected: Annotated[
+        bool,
+        typer.Option(
+            help="Try the given tasks' rejected seeds again (after a planner or physics change that "
+            "built_with does not record); admitted scenes stay."
+        ),
+    ] = False,
 ) -> None:
     """Build the physics benchmark's scene set: a scene is admitted when the oracle (ground-truth regions of
     an acceptable tool, the same planner) succeeds in physics; the tools that did are recorded."""
@@ -167,7 +174,9 @@ def bench_sim_scenes(
 
     with Progress(transient=False) as bar:
         t = bar.add_task("admitting", total=len(names) * scenes)
-        doc = build_scene_set(out, names, scenes, first_seed, max_seeds, progress=say)
+        doc = build_scene_set(
+            out, names, scenes, first_seed, max_seeds, progress=say, retry_rejected=retry_rejected
+        )
     typer.echo(f"admitted {doc['admitted']} of tried {doc['tried']} in {doc['seconds']} s -> {out}")
 
 

@@ -273,9 +273,12 @@ def build_scene_set(
     mode: str = "attached",
     timeout: float = 10.0,
     progress: Callable[[str], None] | None = None,
+    retry_rejected: bool = False,
 ) -> dict:
     """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON) after
-    every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it."""
+    every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it. A
+    rerun skips the seeds it rejected, unless ``retry_rejected`` (``tasks``' rejected seeds are tried again:
+    what ``built_with`` does not record, such as a planner change, may admit them now)."""
     th = TaskThresholds()
     built_with = {
         "method": "oracle",
@@ -289,6 +292,8 @@ def build_scene_set(
         old = json.loads(Path(out).read_text())
         if old.get("built_with") == built_with:
             doc = old | {"rejected": old.get("rejected", {})}
+    if retry_rejected:
+        doc["rejected"] = {t: v for t, v in doc["rejected"].items() if t not in tasks}
     t0 = time.perf_counter()
     for task in tasks:
         seen = {s["seed"] for s in doc["scenes"] if s["task"] == task} | set(doc["rejected"].get(task, []))

@@ -39,6 +39,17 @@ def test_scene_set_admission_benchmark_run_and_resume(tmp_path):
     assert (out / "episodes.jsonl").read_text() == before
 
 
+def test_a_rejected_seed_is_skipped_on_a_rebuild_unless_retried(tmp_path):
+    sset = tmp_path / "scenes.json"
+    # pound seed 0 offers only a book lying flat: no Panda grasp clears the table, so it is rejected
+    doc = build_scene_set(sset, ("pound",), per_task=1, first_seed=0, max_seeds=1)
+    assert doc["rejected"] == {"pound": [0]} and doc["tried"] == {"pound": 1} and doc["scenes"] == []
+    again = build_scene_set(sset, ("pound",), per_task=1, first_seed=0, max_seeds=1)
+    assert again["tried"] == {"pound": 1}  # skipped
+    retried = build_scene_set(sset, ("pound",), per_task=1, first_seed=0, max_seeds=1, retry_rejected=True)
+    assert retried["tried"] == {"pound": 2} and retried["rejected"] == {"pound": [0]}  # tried again, once
+
+
 def test_bad_benchmark_requests_name_the_problem():
     with pytest.raises(
         ValueError, match=r"unknown method.*available: oracle, random-tool, pipeline, single-view"

@@ -383,12 +383,8 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                 done[(r["method"], r["task"], r["seed"], r["trial"])] = r
     th = TaskThresholds()
     ctx = context_for(Settings(broker_url=None, artifacts_dir=out / "artifacts"))
-    rss0, rss10, ran, freed = (
-        rss_mb(),
-        None,
-        0,
-        0,
-    )  # memory: at the start, once models and caches are warm, at the end
+    rss0, rss10, ran = rss_mb(), None, 0  # memory: at the start, once models and caches are warm, at the end
+    freed = 0  # artifact files removed after pipeline episodes
     t0 = time.perf_counter()
     records = []
     for method in cfg.methods:

@@ -104,7 +104,7 @@ def run_stage(
     if state is None or state.attempt != attempt:
         state = load_state(store, job_id, attempt)
     stored = attempt_key(stage_name, attempt)
-    key = stored if item is None else f"{stored}/{item}"
+    key = output_key(stage_name, item, attempt)
     if key in state.raw:
         return state.raw[key]
     if not store.stage_start(job_id, stored, item):

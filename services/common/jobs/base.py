@@ -16,7 +16,12 @@ _ARTIFACT_ID = re.compile(r"\b[0-9a-f]{64}\b")
 
 def artifact_ids(obj: Any) -> set[str]:
     """Every artifact id (64 hex digits) mentioned anywhere in a JSON-safe object."""
-    return set(_ARTIFACT_ID.findall(json.dumps(obj))) if obj is not None else set()
+    return artifact_ids_in(json.dumps(obj)) if obj is not None else set()
+
+
+def artifact_ids_in(text: str) -> set[str]:
+    """Every artifact id mentioned in a JSON text (one already serialised need not be dumped again)."""
+    return set(_ARTIFACT_ID.findall(text))
 
 
 class RawJSON(str):

@@ -17,6 +17,7 @@ from services.common.jobs.base import (
     _now,
     _StallRule,
     artifact_ids,
+    artifact_ids_in,
     result_json,
 )
 
@@ -191,9 +192,10 @@ class RedisJobStore(_StallRule):
             self._k(job_id, ":out"),
             self._k(job_id, ":done"),
         ]
+        text = result_json(result) if result is not None else ""
         args = [
             status,
-            result_json(result) if result is not None else "",
+            text,
             error or "",
             _now(),
             job_id,
@@ -202,16 +204,20 @@ class RedisJobStore(_StallRule):
         ]
         first = bool(self._finish(keys=keys, args=args))
         if first:
-            if result is not None:  # the result's artifacts belong to the job's key
+            # Artifact ids straight from the stored texts (the result, outputs and request are JSON already).
+            produced = artifact_ids_in(text)
+            if produced:  # the result's artifacts belong to the job's key
                 owner = self.r.hget(self._k(job_id), "key")
                 if owner is not None:
-                    self.own_artifacts(json.loads(owner), artifact_ids(result))
+                    self.own_artifacts(json.loads(owner), produced)
             # every artifact the job read or wrote lives as long as its record (then the sweeper removes it,
             # unless a later job referenced it too)
-            used = artifact_ids(result) | artifact_ids(self.outputs(job_id))
+            used = produced | artifact_ids_in(
+                " ".join(v.decode() for v in self.r.hvals(self._k(job_id, ":out")))
+            )
             raw = self.r.hget(self._k(job_id), "request")
             if raw is not None:
-                used |= artifact_ids(json.loads(raw))
+                used |= artifact_ids_in(raw.decode())
             self.reference_artifacts(used, _now() + self.ttl)
         return first
 

@@ -20,9 +20,7 @@ def job_response(job: dict, status_code: int = 200, headers: dict | None = None)
     if not isinstance(result, RawJSON):
         text = job_out(job).model_dump_json()
     else:
-        env = JobOut(**{k: job.get(k) for k in JobOut.model_fields if k != "result"}).model_dump_json(
-            exclude={"result"}
-        )
+        env = job_out({**job, "result": None}).model_dump_json(exclude={"result"})
         text = env[:-1] + ',"result":' + result + "}"
     return Response(text, status_code=status_code, headers=headers, media_type="application/json")
 

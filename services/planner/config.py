@@ -63,6 +63,11 @@ class MotionSettings:
     time_step: float = 0.05  # s between trajectory samples
     pregrasp_distance: float = 0.08
     retreat_height: float = 0.08
+    # The grasp approach and every contact motion (pre-X → post-X) must keep the hand on the screw path
+    # between its end poses: a fallback RRT path that wanders would close the fingers through the tool or
+    # strike, cut or push somewhere else than the key poses say. (The retreat, a lift into free space, may.)
+    straight_tolerance: float = 0.02  # m, hand position off the screw path
+    straight_tolerance_deg: float = 10.0  # hand orientation off the screw path
     timeout: float = 60.0
     max_attempts: int = 40
     seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory

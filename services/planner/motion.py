@@ -270,12 +270,20 @@ class PandaPlanner:
         pin = pl.pinocchio_model
         hand_idx = pl.move_group_link_id
 
-        def hand_error(qq: np.ndarray, T: np.ndarray) -> float:
+        def hand_pose(qq: np.ndarray) -> np.ndarray:
             pin.compute_forward_kinematics(np.concatenate([qq[:7], cur[7:]]))
             P = pin.get_link_pose(hand_idx)
-            return float(np.linalg.norm(np.asarray(P.p) - T[:3, 3]))
+            T = np.eye(4)
+            T[:3, :3] = Rotation.from_quat(np.roll(np.asarray(P.q, dtype=np.float64), -1)).as_matrix()
+            T[:3, 3] = np.asarray(P.p)
+            return T
 
-        def go(name: str, T: np.ndarray, straight: bool = False) -> str | None:
+        def hand_error(qq: np.ndarray, T: np.ndarray) -> float:
+            return float(np.linalg.norm(hand_pose(qq)[:3, 3] - T[:3, 3]))
+
+        def go(name: str, T: np.ndarray, straight: bool = False, on_line: bool = False) -> str | None:
+            """Plan to hand pose T (a screw motion first if ``straight``); ``on_line``: the path must keep to
+            the screw path (``straight_tolerance``) or the step fails."""
             nonlocal cur
             r = (
                 pl.plan_screw(_pose(T), cur, qpos_step=0.02, time_step=cfg.time_step)
@@ -296,6 +304,13 @@ class PandaPlanner:
                 )
                 if fin["status"] == "Success":
                     pos = np.concatenate([pos, np.asarray(fin["position"])[1:]])
+            if on_line:
+                off_m, off_deg = off_screw_path([hand_pose(x) for x in pos], hand_pose(cur[:7]), T)
+                if off_m > cfg.straight_tolerance or off_deg > cfg.straight_tolerance_deg:
+                    return (
+                        f"{name}: no straight path (the hand leaves the line by {100 * off_m:.1f} cm, "
+                        f"{off_deg:.0f}°)"
+                    )
             pieces.append((name, pos))
             cur = np.concatenate([pos[-1], cur[7:]])
             return None
@@ -307,7 +322,7 @@ class PandaPlanner:
             return {"step": "pre-grasp", "reason": err}
         for link in HAND_LINKS:  # the fingers close around the tool
             acm.set_entry("tool", link, True)
-        if (err := go("grasp", grasp.T_world_ee, straight=True)) is not None:
+        if (err := go("grasp", grasp.T_world_ee, straight=True, on_line=True)) is not None:
             return {"step": "grasp", "reason": err}
         pl.planning_world.set_qpos(art, cur[:7])
         pl.planning_world.attach_object(
@@ -320,9 +335,27 @@ class PandaPlanner:
         for k, (name, T) in enumerate(ee):
             if k == 1:  # from the pre-pose on, the tool interacts with the target
                 acm.set_entry("tool", "target", True)
-            if (err := go(name, T, straight=k > 0)) is not None:
+            if (err := go(name, T, straight=k > 0, on_line=k > 0)) is not None:
                 return {"step": name, "reason": err}
         return _concat(pieces, cfg.time_step)
+
+
+def off_screw_path(poses: Sequence[np.ndarray], T0: np.ndarray, T1: np.ndarray) -> tuple[float, float]:
+    """How far hand ``poses`` (4×4, world) stray from the screw motion T0 → T1 (T0·exp(s·log(T0⁻¹T1)),
+    s ∈ [0, 1], the path a straight Cartesian move follows): each pose is matched to the path's nearest
+    pose (position distance + 0.1 m per rad of rotation); returns the largest position distance (m) and the
+    largest rotation angle (deg) of the poses from their matches."""
+    from scipy.linalg import expm, logm
+
+    xi = np.real(logm(np.linalg.inv(T0) @ T1))
+    path = np.stack([T0 @ expm(s * xi) for s in np.linspace(0.0, 1.0, 101)])
+    A = np.stack([np.asarray(T, dtype=np.float64) for T in poses])
+    d = np.linalg.norm(A[:, None, :3, 3] - path[None, :, :3, 3], axis=2)  # (n poses, 101)
+    cos = (np.einsum("pij,kij->pk", A[:, :3, :3], path[:, :3, :3]) - 1) / 2  # trace(R_pathᵀ R_pose)
+    ang = np.arccos(np.clip(cos, -1.0, 1.0))
+    j = np.argmin(d + 0.1 * ang, axis=1)
+    rows = np.arange(len(A))
+    return float(d[rows, j].max()), float(np.degrees(ang[rows, j].max()))
 
 
 def _concat(pieces: list[tuple[str, np.ndarray]], dt: float) -> Trajectory:

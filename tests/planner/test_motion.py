@@ -5,6 +5,7 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory, pose_error
+from services.planner.motion import off_screw_path
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object
@@ -55,6 +56,11 @@ def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(
         assert d < 0.005 and ang < 2.0, (name, d, ang)
     d, ang = pose_error(model, traj.positions[traj.segments[1][2] - 1], out.grasp.T_world_ee)
     assert d < 0.005 and ang < 2.0
+    # The grasp approach and each contact motion keep to the straight (screw) path between their ends.
+    for name, a, b in [traj.segments[1], *traj.segments[4:]]:
+        hand = [model.fk(q)["panda_hand"] for q in traj.positions[a - 1 : b]]
+        off_m, off_deg = off_screw_path(hand[1:], hand[0], hand[-1])
+        assert off_m < 0.021 and off_deg < 10.5, (name, off_m, off_deg)
     inter = traj.segments[4][1]  # from the pre-pose on, tool-target contact is the task
     rep = check_trajectory(
         model,
@@ -102,3 +108,27 @@ def test_the_same_request_plans_the_same_trajectory():
     b = plan_tool_use("pound", tool, target, *regions)
     assert a.success and b.success
     np.testing.assert_array_equal(a.motion.trajectory.positions, b.motion.trajectory.positions)
+
+
+def test_the_screw_path_distance_is_measured_against_the_straight_move():
+    """Analytic cases: poses on a straight move are on it; one 2 cm aside is 2 cm off; a turn about the
+    hand's own axis is matched by the path's orientation at that point."""
+    from scipy.spatial.transform import Rotation
+
+    T0, T1 = np.eye(4), np.eye(4)
+    T1[:3, 3] = [0.2, 0.0, 0.0]
+    on = [np.eye(4) for _ in range(5)]
+    for k, P in enumerate(on):
+        P[0, 3] = 0.05 * k
+    assert off_screw_path(on, T0, T1) == pytest.approx((0.0, 0.0), abs=1e-9)
+    aside = np.eye(4)
+    aside[:3, 3] = [0.1, 0.02, 0.0]
+    assert off_screw_path([aside], T0, T1)[0] == pytest.approx(0.02, abs=1e-6)
+    T2 = np.eye(4)
+    T2[:3, :3] = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    half = np.eye(4)
+    half[:3, :3] = Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    assert off_screw_path([half], T0, T2) == pytest.approx((0.0, 0.0), abs=1e-6)
+    wrong = np.eye(4)
+    wrong[:3, :3] = Rotation.from_euler("x", 30, degrees=True).as_matrix()
+    assert off_screw_path([wrong], T0, T2)[1] == pytest.approx(30.0, abs=0.5)

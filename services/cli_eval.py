@@ -142,7 +142,7 @@ def bench_grounding_2d(
 @bench_app.command("sim-scenes")
 def bench_sim_scenes(
     out: Annotated[
-        Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v2.json).")
+        Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v3.json).")
     ],
     scenes: Annotated[int, typer.Option(help="Admitted scenes per task.")] = 20,
     tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
@@ -153,6 +153,13 @@ def bench_sim_scenes(
         typer.Option(
             help="Try the given tasks' rejected seeds again (after a planner or physics change that "
             "built_with does not record); admitted scenes stay."
+        ),
+    ] = False,
+    recheck: Annotated[
+        bool,
+        typer.Option(
+            help="Run the oracle again on the given tasks' admitted scenes first (after a planner or physics "
+            "change): a scene it no longer solves is dropped and its seat refilled from the next seeds."
         ),
     ] = False,
 ) -> None:
@@ -175,7 +182,14 @@ def bench_sim_scenes(
     with Progress(transient=False) as bar:
         t = bar.add_task("admitting", total=len(names) * scenes)
         doc = build_scene_set(
-            out, names, scenes, first_seed, max_seeds, progress=say, retry_rejected=retry_rejected
+            out,
+            names,
+            scenes,
+            first_seed,
+            max_seeds,
+            progress=say,
+            retry_rejected=retry_rejected,
+            recheck=recheck,
         )
     typer.echo(f"admitted {doc['admitted']} of tried {doc['tried']} in {doc['seconds']} s -> {out}")
 
@@ -191,7 +205,7 @@ def bench_sim(
     trials: Annotated[int, typer.Option(help="Trials (seeds) per scene.")] = 3,
     mode: Annotated[str, typer.Option(help="attached or physical.")] = "attached",
     scene_set: Annotated[
-        Path | None, typer.Option(help="Scene set JSON (default services/common/assets/scenes-v2.json).")
+        Path | None, typer.Option(help="Scene set JSON (default services/common/assets/scenes-v3.json).")
     ] = None,
     reconstructor: Annotated[str | None, typer.Option(help="The pipeline's reconstructor.")] = None,
     keep_artifacts: Annotated[

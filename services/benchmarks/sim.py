@@ -1,7 +1,7 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``services/common/assets/scenes-v2.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
+**Scene set** (``services/common/assets/scenes-v3.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
 seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in physics with
 one of its acceptable tools when the set is built; the tools that did are recorded, with the thresholds
 and physics settings it was built with (a rebuild with other settings starts afresh). v2 is v1's recipe
@@ -274,11 +274,15 @@ def build_scene_set(
     timeout: float = 10.0,
     progress: Callable[[str], None] | None = None,
     retry_rejected: bool = False,
+    recheck: bool = False,
 ) -> dict:
     """Admit scenes whose oracle succeeds in physics (see the module docstring); writes ``out`` (JSON) after
     every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it. A
     rerun skips the seeds it rejected, unless ``retry_rejected`` (``tasks``' rejected seeds are tried again:
-    what ``built_with`` does not record, such as a planner change, may admit them now)."""
+    what ``built_with`` does not record, such as a planner change, may admit them now). ``recheck`` runs the
+    oracle again on ``tasks``' admitted scenes first: a tool that no longer succeeds leaves ``tools_ok``, a
+    scene left with none is moved to the rejected seeds (its seat refilled by the next seeds), and
+    ``rechecked`` records per task how many scenes were kept and which seeds were dropped."""
     th = TaskThresholds()
     built_with = {
         "method": "oracle",
@@ -292,9 +296,12 @@ def build_scene_set(
         old = json.loads(Path(out).read_text())
         if old.get("built_with") == built_with:
             doc = old | {"rejected": old.get("rejected", {})}
+    doc["version"] = SCENE_SET_VERSION
     if retry_rejected:
         doc["rejected"] = {t: v for t, v in doc["rejected"].items() if t not in tasks}
     t0 = time.perf_counter()
+    if recheck:
+        _recheck(doc, tasks, mode, timeout, th, out, progress)
     for task in tasks:
         seen = {s["seed"] for s in doc["scenes"] if s["task"] == task} | set(doc["rejected"].get(task, []))
         got = sum(s["task"] == task for s in doc["scenes"])
@@ -328,6 +335,30 @@ def build_scene_set(
     doc["seconds"] = round(doc.get("seconds", 0.0) + time.perf_counter() - t0, 1)
     write_json(out, doc)
     return doc
+
+
+def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, out: Path, progress) -> None:
+    """Run the oracle (trial 0) again on ``tasks``' admitted scenes of ``doc``, in place (see
+    ``build_scene_set``), then write ``out``."""
+    keep = []
+    for entry in doc["scenes"]:
+        if entry["task"] not in tasks:
+            keep.append(entry)
+            continue
+        s = scene_of(entry["task"], entry["seed"])
+        ok = [c for c in entry["tools_ok"] if truth_episode(s, c, mode, 0, timeout, th)["success"]]
+        rec = doc.setdefault("rechecked", {}).setdefault(entry["task"], {"kept": 0, "dropped": []})
+        if ok:
+            keep.append(entry | {"tools_ok": ok})
+            rec["kept"] += 1
+        else:
+            rec["dropped"].append(entry["seed"])
+            doc["rejected"].setdefault(entry["task"], []).append(entry["seed"])
+        if progress:
+            progress(f"{entry['task']} seed {entry['seed']}: {'kept ' + ','.join(ok) if ok else 'dropped'}")
+    doc["scenes"] = keep
+    doc["admitted"] = _admitted(doc)
+    write_json(out, doc)
 
 
 def direct_episode(

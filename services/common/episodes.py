@@ -35,7 +35,9 @@ FAILURE_STAGES = (
     "lost",
 )
 # Built by ``grow2 bench sim-scenes`` (package data, so a service image has it).
-SCENE_SET_VERSION = 2  # v2: built with frictionless arm joints (PhysicsSettings.joint_friction)
+# v2: built with frictionless arm joints (PhysicsSettings.joint_friction); v3: v2 rechecked and topped up
+# under the planner that keeps contact motions on their straight path (v2 admitted plans that strayed).
+SCENE_SET_VERSION = 3
 SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 
 

@@ -50,6 +50,28 @@ def test_a_rejected_seed_is_skipped_on_a_rebuild_unless_retried(tmp_path):
     assert retried["tried"] == {"pound": 2} and retried["rejected"] == {"pound": [0]}  # tried again, once
 
 
+def test_a_recheck_drops_an_admitted_scene_the_oracle_no_longer_solves(tmp_path):
+    """A set built under another planner may hold scenes today's cannot solve: ``recheck`` runs the oracle
+    on them again, drops those it fails, records them, and leaves other tasks' scenes alone."""
+    import json
+
+    sset = tmp_path / "scenes.json"
+    build_scene_set(sset, ("pound",), per_task=1, first_seed=0, max_seeds=1)  # seed 0 rejected (a flat book)
+    doc = json.loads(sset.read_text())
+    # As if an older planner had admitted seed 0 with its book, and seed 1 of cut with a knife.
+    doc["scenes"] = [
+        {"task": "pound", "seed": 0, "target": "peg", "tools_ok": ["book"]},
+        {"task": "cut", "seed": 1, "target": "cake", "tools_ok": ["knife"]},
+    ]
+    doc["rejected"] = {}
+    sset.write_text(json.dumps(doc))
+    out = build_scene_set(sset, ("pound",), per_task=1, first_seed=0, max_seeds=1, recheck=True)
+    assert out["rechecked"] == {"pound": {"kept": 0, "dropped": [0]}}
+    assert out["rejected"]["pound"] == [0] and out["tried"] == {"pound": 1}  # not tried again as a new seed
+    assert out["scenes"] == [{"task": "cut", "seed": 1, "target": "cake", "tools_ok": ["knife"]}]
+    assert out["admitted"] == {"pound": 0, "cut": 1}
+
+
 def test_bad_benchmark_requests_name_the_problem():
     with pytest.raises(
         ValueError, match=r"unknown method.*available: oracle, random-tool, pipeline, single-view"

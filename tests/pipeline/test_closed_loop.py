@@ -82,6 +82,7 @@ def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     store.create("j", _request(attempts=3))
     run_inline(ctx, store, "j")
     tried = store.result["selection"]["attempts"]  # 2 or 3: see the first test
+    assert len(tried) >= 2 and tried[0]["tool"] == "knife", tried  # the premise: the knife fails first
     assert tried[-1]["outcome"] == "planned" and all(a["outcome"] == "failed" for a in tried[:-1])
     n_events = len(store.events("j"))
     first = store.outputs("j")["select"]

@@ -341,13 +341,14 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
     """Run the oracle (trial 0) again on ``tasks``' admitted scenes of ``doc``, in place (see
     ``build_scene_set``), then write ``out``."""
     keep = []
+    found = {t: {"kept": 0, "dropped": []} for t in tasks}  # this recheck's, not added to an earlier one's
     for entry in doc["scenes"]:
         if entry["task"] not in tasks:
             keep.append(entry)
             continue
         s = scene_of(entry["task"], entry["seed"])
         ok = [c for c in entry["tools_ok"] if truth_episode(s, c, mode, 0, timeout, th)["success"]]
-        rec = doc.setdefault("rechecked", {}).setdefault(entry["task"], {"kept": 0, "dropped": []})
+        rec = found[entry["task"]]
         if ok:
             keep.append(entry | {"tools_ok": ok})
             rec["kept"] += 1
@@ -357,6 +358,7 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
         if progress:
             progress(f"{entry['task']} seed {entry['seed']}: {'kept ' + ','.join(ok) if ok else 'dropped'}")
     doc["scenes"] = keep
+    doc["rechecked"] = doc.get("rechecked", {}) | found
     doc["admitted"] = _admitted(doc)
     write_json(out, doc)
 

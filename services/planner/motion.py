@@ -272,11 +272,7 @@ class PandaPlanner:
 
         def hand_pose(qq: np.ndarray) -> np.ndarray:
             pin.compute_forward_kinematics(np.concatenate([qq[:7], cur[7:]]))
-            P = pin.get_link_pose(hand_idx)
-            T = np.eye(4)
-            T[:3, :3] = Rotation.from_quat(np.roll(np.asarray(P.q, dtype=np.float64), -1)).as_matrix()
-            T[:3, 3] = np.asarray(P.p)
-            return T
+            return np.asarray(pin.get_link_pose(hand_idx).to_transformation_matrix())
 
         def hand_error(qq: np.ndarray, T: np.ndarray) -> float:
             return float(np.linalg.norm(hand_pose(qq)[:3, 3] - T[:3, 3]))

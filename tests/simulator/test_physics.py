@@ -209,6 +209,38 @@ def test_cut_passes_through_with_the_blade_and_fails_beside_or_with_the_handle()
     assert not check.evaluate(w, None).flags["handle_stayed_out"]
 
 
+def test_cut_holds_the_handle_to_the_target_body_not_its_bounding_box():
+    """A round cake's bounding box has empty corners: a knife lowered there, its handle's end 5 mm outside
+    the cake's side and 4 cm below its top, touched nothing with its handle (a box test said it entered);
+    its blade, further out, never came near."""
+    w = PhysicsWorld()
+    cake = _body(w, "cake", T=_at(0.5, 0.0))
+    top = cake.world_points()[:, 2].max()
+    radius = float(np.linalg.norm(cake.world_points()[:, :2] - [0.5, 0.0], axis=1).max())
+    h_lo, _ = _part_x(build_object("knife", 0), "handle")
+    c, s = np.cos(np.radians(45)), np.sin(np.radians(45))
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    d = radius + 0.005 - h_lo  # the handle's end 5 mm outside the side, the blade pointing away (+x, +y)
+    knife = _body(w, "knife", T=_at(0.5 + d * c, d * s, top + 0.05, rz @ _rx(90)))
+    check = get_task_check("cut")
+    check.setup(w, _ctx(knife, cake, "blade", "handle", "frosting"))
+    T0 = knife.pose
+    T1 = T0.copy()
+    T1[2, 3] = top - 0.03
+    _script(w, check, knife, _line(T0, T1, 30), "post-cut")
+    p = check._in_target(check.grasp_local)[0]
+    lo, hi = check.lo, check.hi
+    in_box = ((p >= lo) & (p <= hi)).all(axis=1)
+    assert in_box.any()  # the premise: the handle is inside the box, below the top
+    r = check.evaluate(w, None)
+    assert r.flags["handle_stayed_out"] and not r.flags["deep_enough"] and r.measures["depth_m"] == 0.0
+    # and the volume itself: inside the cylinder near its side, outside at the box's corner and above it
+    inside = check.volume.contains(
+        np.array([[0.9 * radius, 0, 0.05], [0.75 * radius, 0.75 * radius, 0.05], [0, 0, top + 0.01]])
+    )
+    assert inside.tolist() == [True, False, False]
+
+
 def _sweep_world(direction):
     w = PhysicsWorld()
     block = _body(w, "block", T=_at(0.5, 0.0))

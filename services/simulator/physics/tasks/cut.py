@@ -5,19 +5,23 @@ Description: bring the tool's sharp function part down through the target (a cak
 Randomisation: the scene kit's.
 
 Model: rigid bodies cannot be cut, so the tool and the target do not collide (both are in one collision
-group that ignores itself) and the check measures the blade's path: every step 800 surface points of the
-tool's function part are expressed in the target's frame; a point inside the target's footprint (its object-frame
-bounding box in x, y) and below its top has entered it.
+group that ignores itself) and the check measures the blade's path against the target's box: every step 800
+surface points of the tool's function part are expressed in the target's frame; a point inside its
+object-frame bounding box has entered it. The handle is held to what it touches: 800 points of the grasp part
+are tested against the target's solid (``SolidVolume``: inside its closed surfaces), not its box — a loaf is
+an ellipsoid, a cake a cylinder, and a handle passing over a box corner beside them touched nothing.
 
 Success: the function part went at least ``cut_min_depth`` below the target's top, its entered vertices
 spanned at least ``cut_min_width_fraction`` of the shorter of the target's extent and the blade's along the
 blade's long axis (a short blade cuts a wide cake as far as it reaches), and the grasp part (the handle)
-never entered the target.
+never entered the target's solid.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull
 
 from services.common.geometry import sample_surface
 from services.simulator.physics.tasks import task
@@ -35,6 +39,43 @@ def _samples(mesh, part: int, n: int = 800) -> np.ndarray:
     return sample_surface(mesh.vertices, faces, n, seed=0)[0]
 
 
+class SolidVolume:
+    """Point membership in a mesh's solid (object frame): the union of its connected components, each a
+    closed surface tested by ray parity (open3d, Embree) — or, for a component that is not closed, its
+    convex hull. Overlapping components (a cake's torus of cream on its top) count once."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        import open3d as o3d
+
+        self.scenes, self.planes = [], []
+        tm = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=True)
+        for comp in tm.split(only_watertight=False):
+            if comp.is_watertight and comp.volume > 0:
+                sc = o3d.t.geometry.RaycastingScene()
+                sc.add_triangles(
+                    o3d.core.Tensor(np.asarray(comp.vertices, dtype=np.float32)),
+                    o3d.core.Tensor(np.asarray(comp.faces, dtype=np.uint32)),
+                )
+                self.scenes.append(sc)
+            elif len(comp.vertices) >= 4:
+                self.planes.append(ConvexHull(comp.vertices).equations)
+
+    def contains(self, p: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether each point of p (n, 3) m lies inside the solid."""
+        import open3d as o3d
+
+        p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros(len(p), bool)
+        if not len(p):
+            return out
+        q = o3d.core.Tensor(p.astype(np.float32))
+        for sc in self.scenes:
+            out |= sc.compute_occupancy(q, nsamples=3).numpy() > 0.5
+        for eq in self.planes:
+            out |= ((p @ eq[:, :3].T + eq[:, 3]) <= 1e-6).all(axis=1)
+        return out
+
+
 def _ignore_each_other(*bodies) -> None:
     for b in bodies:
         for sh in b.component.get_collision_shapes():
@@ -50,6 +91,7 @@ class Cut(TaskCheck):
         _ignore_each_other(ctx.tool, ctx.target)
         m = ctx.target.mesh
         self.lo, self.hi = m.vertices.min(axis=0), m.vertices.max(axis=0)
+        self.volume = SolidVolume(m.vertices, m.faces)
         tm = ctx.tool.mesh
         self.fn_local = _samples(tm, ctx.tool_function)
         self.grasp_local = _samples(tm, ctx.tool_grasp)
@@ -58,16 +100,15 @@ class Cut(TaskCheck):
         self.entered: list[np.ndarray] = []
         self.axis = None
 
-    def _in_target(self, local_tool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _in_target(self, local_tool: np.ndarray, solid: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(points in the target's frame (n, 3), whether each is in its box — or, with ``solid``, its
+        solid)."""
         T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose
         p = local_tool @ T[:3, :3].T + T[:3, 3]
-        inside = (
-            (p[:, 0] >= self.lo[0])
-            & (p[:, 0] <= self.hi[0])
-            & (p[:, 1] >= self.lo[1])
-            & (p[:, 1] <= self.hi[1])
-        )
-        return p, inside & (p[:, 2] < self.hi[2])
+        inside = ((p >= self.lo) & (p <= self.hi)).all(axis=1)  # the box first: cheap, most steps nothing
+        if solid and inside.any():
+            inside[inside] = self.volume.contains(p[inside])
+        return p, inside
 
     def on_step(self, world: PhysicsWorld, segment: str) -> None:
         p, inside = self._in_target(self.fn_local)
@@ -79,7 +120,7 @@ class Cut(TaskCheck):
             self.depth = max(self.depth, float(self.hi[2] - p[inside, 2].min()))
             self.entered.append(p[inside, :2])
         if not self.handle_in and len(self.grasp_local):
-            _, g_in = self._in_target(self.grasp_local)
+            _, g_in = self._in_target(self.grasp_local, solid=True)
             self.handle_in = bool(g_in.any())
 
     def evaluate(self, world: PhysicsWorld, execution) -> TaskResult:

@@ -241,6 +241,22 @@ def test_cut_holds_the_handle_to_the_target_body_not_its_bounding_box():
     assert inside.tolist() == [True, False, False]
 
 
+def test_a_solid_volume_is_its_closed_parts_and_a_flat_sheet_has_no_inside():
+    import trimesh
+
+    from services.simulator.physics.tasks.cut import SolidVolume
+
+    box = trimesh.creation.box((0.1, 0.1, 0.1))  # closed, centred at the origin
+    sheet = trimesh.Trimesh(
+        [[0, 0, 0.2], [0.1, 0, 0.2], [0, 0.1, 0.2], [0.1, 0.1, 0.2]], [[0, 1, 2], [1, 3, 2]]
+    )
+    m = trimesh.util.concatenate([box, sheet])
+    vol = SolidVolume(m.vertices, m.faces)
+    pts = np.array([[0.0, 0.0, 0.0], [0.049, 0.049, -0.049], [0.06, 0.0, 0.0], [0.05, 0.05, 0.2]])
+    assert vol.contains(pts).tolist() == [True, True, False, False]
+    assert vol.contains(np.zeros((0, 3))).shape == (0,)
+
+
 def _sweep_world(direction):
     w = PhysicsWorld()
     block = _body(w, "block", T=_at(0.5, 0.0))

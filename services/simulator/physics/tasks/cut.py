@@ -19,9 +19,11 @@ never entered the target's solid.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from services.common.geometry import sample_surface
 from services.simulator.physics.tasks import task
@@ -42,7 +44,8 @@ def _samples(mesh, part: int, n: int = 800) -> np.ndarray:
 class SolidVolume:
     """Point membership in a mesh's solid (object frame): the union of its connected components, each a
     closed surface tested by ray parity (open3d, Embree) — or, for a component that is not closed, its
-    convex hull. Overlapping components (a cake's torus of cream on its top) count once."""
+    convex hull (none for a flat one). Overlapping components (a cake's torus of cream on its top) count
+    once."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
         import open3d as o3d
@@ -58,7 +61,8 @@ class SolidVolume:
                 )
                 self.scenes.append(sc)
             elif len(comp.vertices) >= 4:
-                self.planes.append(ConvexHull(comp.vertices).equations)
+                with contextlib.suppress(QhullError):  # flat (a sheet): it has no inside
+                    self.planes.append(ConvexHull(comp.vertices).equations)
 
     def contains(self, p: np.ndarray) -> np.ndarray:
         """(n,) bool: whether each point of p (n, 3) m lies inside the solid."""

@@ -228,10 +228,9 @@ def test_cut_holds_the_handle_to_the_target_body_not_its_bounding_box():
     T1 = T0.copy()
     T1[2, 3] = top - 0.03
     _script(w, check, knife, _line(T0, T1, 30), "post-cut")
-    p = check._in_target(check.grasp_local)[0]
-    lo, hi = check.lo, check.hi
-    in_box = ((p >= lo) & (p <= hi)).all(axis=1)
-    assert in_box.any()  # the premise: the handle is inside the box, below the top
+    assert check._in_target(check.grasp_local)[
+        1
+    ].any()  # the premise: the handle is inside the box, below the top
     r = check.evaluate(w, None)
     assert r.flags["handle_stayed_out"] and not r.flags["deep_enough"] and r.measures["depth_m"] == 0.0
     # and the volume itself: inside the cylinder near its side, outside at the box's corner and above it

@@ -104,10 +104,13 @@ class Cut(TaskCheck):
         self.entered: list[np.ndarray] = []
         self.axis = None
 
-    def _in_target(self, local_tool: np.ndarray, solid: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def _in_target(
+        self, local_tool: np.ndarray, solid: bool = False, T: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(points in the target's frame (n, 3), whether each is in its box — or, with ``solid``, its
-        solid)."""
-        T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose
+        solid). ``T``: T_target_tool (4, 4) when the caller has it (else read from the bodies)."""
+        if T is None:
+            T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose
         p = local_tool @ T[:3, :3].T + T[:3, 3]
         inside = ((p >= self.lo) & (p <= self.hi)).all(axis=1)  # the box first: cheap, most steps nothing
         if solid and inside.any():
@@ -115,7 +118,8 @@ class Cut(TaskCheck):
         return p, inside
 
     def on_step(self, world: PhysicsWorld, segment: str) -> None:
-        p, inside = self._in_target(self.fn_local)
+        T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose  # once per step, for both parts
+        p, inside = self._in_target(self.fn_local, T=T)
         if self.axis is None and len(p) > 2:
             c = p[:, :2] - p[:, :2].mean(axis=0)
             self.axis = np.linalg.svd(c, full_matrices=False)[2][0]
@@ -124,7 +128,7 @@ class Cut(TaskCheck):
             self.depth = max(self.depth, float(self.hi[2] - p[inside, 2].min()))
             self.entered.append(p[inside, :2])
         if not self.handle_in and len(self.grasp_local):
-            _, g_in = self._in_target(self.grasp_local, solid=True)
+            _, g_in = self._in_target(self.grasp_local, solid=True, T=T)
             self.handle_in = bool(g_in.any())
 
     def evaluate(self, world: PhysicsWorld, execution) -> TaskResult:

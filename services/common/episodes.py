@@ -101,6 +101,11 @@ def pipeline_record(job: dict, task: str, mode: str) -> dict:
     acceptable = set(res.get("answer_key", {}).get("acceptable_tools", []))
     sim = res.get("simulation") or failed_episode(task, mode, "plan", "no simulation")
     rec = dict(sim) | {"tool": tool, "timings": res.get("timings", {})}
+    # The closed loop's attempts, short: which tool and parts each tried and why it failed (if it did).
+    rec["attempts"] = [
+        {k: a.get(k) for k in ("tool", "function_part", "outcome", "stage", "code", "reason") if a.get(k)}
+        for a in res["selection"].get("attempts", [])
+    ]
     if not rec["success"]:
         if tool not in acceptable:
             rec["failure_stage"] = "wrong tool"

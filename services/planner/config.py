@@ -55,6 +55,9 @@ class GraspSettings:
     # Where the contact line may sit along the hand's z (m from panda_hand): the pads span 0.0946–0.1121;
     # 0.105 is their centre, deeper values hold a part lying flat by the fingertips.
     contact_depths: tuple[float, ...] = (0.105, 0.108, 0.1105)
+    # A grasp whose hand or fingers come this close to an observed point of another object is ranked last:
+    # the motion planner sees those points as 1 cm voxels (up to 1.7 cm from the point).
+    cloud_clearance: float = 0.015
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,10 @@ class FeasibilitySettings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="FEASIBILITY_", frozen=True)
 
-    cut_max_thickness: float = Field(0.012, gt=0, description="thinnest extent of a cutting part")
+    # 15 mm, not a blade's true 2-4 mm: the classical reconstruction extrudes a knife's or a cleaver's
+    # blade, held off the table by its handle, down to the table (measured 12 and 13 mm on cut scenes 13
+    # and 11); a mug's rim measures 16 mm, a block 47 mm.
+    cut_max_thickness: float = Field(0.015, gt=0, description="thinnest extent of a cutting part")
     lift_max_thickness: float = Field(0.02, gt=0, description="thinnest extent of a lifting part")
     sweep_min_width: float = Field(0.02, gt=0, description="middle extent of a sweeping part")
     pound_min_thickness: float = Field(0.006, gt=0, description="thinnest extent of a pounding part")

@@ -118,7 +118,12 @@ def check_feasibility(
     sampler = sampler or AntipodalSampler()
     try:
         grasps = sampler.sample(
-            tool, grasp_region.points, grasp_region.normals, [target], table_height=table_z
+            tool,
+            grasp_region.points,
+            grasp_region.normals,
+            [target],
+            table_height=table_z,
+            cloud=point_cloud,
         )
     except InvalidInputError:
         checks["grasp"] = {"grasps": 0, "antipodal_pairs": 0}

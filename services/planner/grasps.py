@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 import open3d as o3d
 import trimesh
+from scipy.spatial import cKDTree
 from trimesh.collision import mesh_to_BVH, mesh_to_convex
 
 from services.common.errors import InvalidInputError
@@ -82,10 +83,17 @@ def grasps_from_arrays(a: dict[str, np.ndarray]) -> list[Grasp]:
 
 
 class GraspSampler(Protocol):
-    """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles) → ranked grasps``."""
+    """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles, table_height,
+    cloud) → ranked grasps``; ``cloud`` (M, 3): observed points of the other objects (world), or None."""
 
     def sample(
-        self, tool: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, obstacles: list[trimesh.Trimesh]
+        self,
+        tool: trimesh.Trimesh,
+        points: np.ndarray,
+        normals: np.ndarray,
+        obstacles: list[trimesh.Trimesh],
+        table_height: float | None = 0.0,
+        cloud: np.ndarray | None = None,
     ) -> list[Grasp]: ...
 
 
@@ -131,6 +139,17 @@ class GripperModel:
             self._bvh[id(mesh)] = fcl_geometry(mesh)
         return self._bvh[id(mesh)]
 
+    def fill_points(self, mesh: trimesh.Trimesh, pitch: float = 0.008) -> np.ndarray:
+        """(P, 3) points filling one of the gripper's meshes (its frame, m): the centres of a ``pitch`` voxel
+        grid inside it and samples on its surface, so that every point of the solid lies within about
+        ``pitch`` of one; built once."""
+        key = -id(mesh)
+        if key not in self._bvh:
+            inner = mesh.voxelized(pitch).fill().points
+            surf = trimesh.sample.sample_surface(mesh, 1500, seed=0)[0]
+            self._bvh[key] = np.concatenate([inner, surf])
+        return self._bvh[key]
+
     def parts(self, T_world_ee: np.ndarray, opening: float) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
         """(mesh, transform) of hand, left and right finger for a per-finger ``opening`` (0–0.04 m)."""
         q = float(np.clip(opening, 0.0, MAX_OPENING / 2))
@@ -172,7 +191,12 @@ class AntipodalSampler:
         normals: np.ndarray,
         obstacles: list[trimesh.Trimesh],
         table_height: float | None = 0.0,
+        cloud: np.ndarray | None = None,
     ) -> list[Grasp]:
+        """Ranked grasps (best first, at most ``max_candidates``). ``cloud`` (M, 3), world frame: observed
+        points of the other objects, which the motion planner sees as occupied voxels; a grasp whose hand
+        or fingers come within ``cloud_clearance`` of one of them is ranked after every grasp clear of
+        them (kept: the planner's voxels, not this test, have the last word)."""
         cfg = self.cfg
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
@@ -255,7 +279,30 @@ class AntipodalSampler:
         if not grasps:
             grasps = self._collect(candidates, order, manager, table_height, centre, scale, True)
         grasps.sort(key=lambda g: -g.score)
+        if cloud is not None and len(cloud):
+            near = self._near_cloud(np.asarray(cloud, dtype=np.float64), grasps)
+            grasps = [g for g, n in zip(grasps, near, strict=True) if not n] + [
+                g for g, n in zip(grasps, near, strict=True) if n
+            ]
         return grasps[: cfg.max_candidates]
+
+    def _near_cloud(self, cloud: np.ndarray, grasps: list[Grasp]) -> list[bool]:
+        """Per grasp: does a cloud point lie within ``cloud_clearance`` of the hand or the open fingers?"""
+        cloud = cloud[np.isfinite(cloud).all(axis=1)]
+        if not len(grasps) or not len(cloud):
+            return [False] * len(grasps)
+        tree = cKDTree(cloud)
+        r = self.cfg.cloud_clearance
+        out = []
+        for g in grasps:
+            hit = False
+            for mesh, pose in self.gripper.parts(g.T_world_ee, g.width / 2 + self.cfg.clearance):
+                pts = self.gripper.fill_points(mesh) @ pose[:3, :3].T + pose[:3, 3]
+                if np.isfinite(tree.query(pts, distance_upper_bound=r)[0]).any():
+                    hit = True
+                    break
+            out.append(hit)
+        return out
 
     def _collect(
         self, candidates, order, manager, table_height, centre, scale, fallback: bool

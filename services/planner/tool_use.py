@@ -95,7 +95,12 @@ def plan_tool_use(
     if grasps is None:
         sampler = sampler or AntipodalSampler()
         grasps = sampler.sample(
-            tool, grasp_region.points, grasp_region.normals, [target, *obstacles], table_height=table_z
+            tool,
+            grasp_region.points,
+            grasp_region.normals,
+            [target, *obstacles],
+            table_height=table_z,
+            cloud=point_cloud,
         )
     t2 = time.perf_counter()
     timings = {"key_poses": t1 - t0, "grasps": t2 - t1}

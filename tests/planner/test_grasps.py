@@ -65,3 +65,33 @@ def test_a_part_wider_than_the_gripper_fails_with_a_reason():
     p, fi = trimesh.sample.sample_surface(big, 500, seed=0)
     with pytest.raises(InvalidInputError, match="max opening"):
         AntipodalSampler().sample(big, p, big.face_normals[fi], obstacles=[])
+
+
+def test_grasps_near_another_objects_observed_points_are_ranked_after_the_clear_ones():
+    """A sheet of observed points 9 cm up over the handle (another object, seen only as depth points): every
+    grasp stays, but those whose hand or fingers come near the points rank after those clear of them."""
+    from services.planner.config import GraspSettings
+
+    m, tm = _placed("hammer")
+    pts, nrm = _part_points(m, tm, "handle")
+    g = np.linspace(-0.05, 0.05, 21)
+    lo = tm.bounds[0]
+    sheet = np.array([(lo[0] + 0.03 + a, b, 0.09) for a in g for b in g])
+    cfg = GraspSettings(max_candidates=500)
+    free = AntipodalSampler(cfg).sample(tm, pts, nrm, obstacles=[])
+    ranked = AntipodalSampler(cfg).sample(tm, pts, nrm, obstacles=[], cloud=sheet)
+    key = sorted(tuple(np.round(x.T_world_ee, 9).ravel()) for x in free)
+    assert sorted(tuple(np.round(x.T_world_ee, 9).ravel()) for x in ranked) == key  # nothing dropped
+    gm = GripperModel()
+
+    def clearance(grasp) -> float:
+        d = []
+        for mesh, pose in gm.parts(grasp.T_world_ee, grasp.width / 2 + 0.004):
+            posed = mesh.copy().apply_transform(pose)
+            d.append(trimesh.proximity.closest_point(posed, sheet)[1].min())
+        return float(min(d))
+
+    c = np.array([clearance(x) for x in ranked])
+    clear, near = np.flatnonzero(c > 0.02), np.flatnonzero(c < 0.01)
+    assert len(clear) and len(near)  # the sheet blocks some grasps and not others
+    assert clear.max() < near.min()  # every clear grasp is offered before any blocked one

@@ -44,7 +44,27 @@ def sweep(
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: ``sweep_distance`` along the (horizontal) sweep direction. Default direction: the robot's
     left (+y). With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table
-    by ``table_clearance``."""
+    by ``table_clearance``.
+
+    A variant whose function part would pass over the target (its lowest point above the target's middle
+    height once the tool is raised clear of the table) gives way to the next of up to 8 variants that
+    does not; when none does, the variant is kept as it is."""
+    for k in range(8):
+        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points)
+        if plan.vectors["reaches_target"]:
+            return plan
+    return _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points)
+
+
+def _sweep_once(
+    tool_fn: RegionGeometry,
+    target_fn: RegionGeometry,
+    s: KeyPoseSettings,
+    direction: np.ndarray,
+    variant: int,
+    grasp: RegionGeometry | None,
+    tool_points: np.ndarray | None,
+) -> KeyPosePlan:
     d = np.asarray(direction, dtype=np.float64) * [1.0, 1.0, 0.0]
     if np.linalg.norm(d) < 1e-9:
         raise InvalidInputError("sweep_direction", "must have a horizontal component")
@@ -61,6 +81,8 @@ def sweep(
         if low < s.table_z + s.table_clearance:
             pre = shift(pre, (s.table_z + s.table_clearance - low) * UP)
     post = shift(pre, s.sweep_distance * d)
+    low_fn = float((tool_fn.points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
+    mid = float(np.mean([target_fn.points[:, 2].min(), target_fn.points[:, 2].max()]))
     con = {
         "tool_normal": (R @ nA).tolist(),
         "target_normal": ns.tolist(),
@@ -74,7 +96,7 @@ def sweep(
             KeyPose("post-sweep", post, {**con, "moved": s.sweep_distance}),
         ],
         variant,
-        {"target_point": p.tolist()},
+        {"target_point": p.tolist(), "reaches_target": bool(low_fn <= mid)},
     )
 
 

@@ -176,7 +176,7 @@ def test_the_planner_task_list_is_the_skill_registry():
 
 def test_a_sweep_variant_that_would_pass_over_the_target_gives_way_to_one_that_pushes_it(region):
     """Raised clear of the table, some spins of a broom carry its bristles over a ball; the skill then takes
-    the next variant whose bristles reach below the ball's middle, and keeps the variant when none does."""
+    the next variant whose bristles reach the ball's lower three quarters, and keeps the variant when none does."""
     from services.planner.skills.sweep import _sweep_once, sweep
     from services.simulator.objects import build_object
     from services.simulator.scene import rot_z, translation
@@ -187,16 +187,17 @@ def test_a_sweep_variant_that_would_pass_over_the_target_gives_way_to_one_that_p
     T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
     whole = build_object("broom", 0).vertices @ T[:3, :3].T + T[:3, 3]
     ball = region("ball", "ball", at=(0.55, 0.0))
-    mid = (ball.points[:, 2].min() + ball.points[:, 2].max()) / 2
+    z0, z1 = ball.points[:, 2].min(), ball.points[:, 2].max()
+    limit = z1 - 0.25 * (z1 - z0)  # the ball's lower three quarters
 
     def lowest(plan) -> float:
         return float(tool.transformed(plan.poses[0].M).points[:, 2].min())
 
     raw = [lowest(_sweep_once(tool, ball, S, d, v, grasp, whole)) for v in range(12)]
-    assert max(raw) > mid + 0.01  # the premise: some variants pass over the ball
+    assert max(raw) > limit + 0.01  # the premise: some variants pass over the ball
     for v in range(12):
         plan = sweep(tool, ball, S, d, v, grasp, whole)
-        assert lowest(plan) <= mid and plan.variant >= v
-    flat = region("plate", "well", at=(0.55, 0.0))  # 6 mm high: no broom variant reaches below 3 mm
+        assert lowest(plan) <= limit and plan.variant >= v
+    flat = region("plate", "well", at=(0.55, 0.0))  # 6 mm high: no broom variant reaches below 4.5 mm
     plan = sweep(tool, flat, S, d, 1, grasp, whole)
     assert plan.variant == 1 and not plan.vectors["reaches_target"]

@@ -46,8 +46,8 @@ def sweep(
     left (+y). With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table
     by ``table_clearance``.
 
-    A variant whose function part would pass over the target (its lowest point above the target's middle
-    height once the tool is raised clear of the table) gives way to the next of up to 8 variants that
+    A variant whose function part would pass over the target (its lowest point in the target's top quarter
+    or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
     does not; when none does, the variant is kept as it is."""
     for k in range(8):
         plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points)
@@ -82,7 +82,8 @@ def _sweep_once(
             pre = shift(pre, (s.table_z + s.table_clearance - low) * UP)
     post = shift(pre, s.sweep_distance * d)
     low_fn = float((tool_fn.points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
-    mid = float(np.mean([target_fn.points[:, 2].min(), target_fn.points[:, 2].max()]))
+    z0, z1 = float(target_fn.points[:, 2].min()), float(target_fn.points[:, 2].max())
+    below = z1 - 0.25 * (z1 - z0)  # the function part must reach the target's lower three quarters
     con = {
         "tool_normal": (R @ nA).tolist(),
         "target_normal": ns.tolist(),
@@ -96,7 +97,7 @@ def _sweep_once(
             KeyPose("post-sweep", post, {**con, "moved": s.sweep_distance}),
         ],
         variant,
-        {"target_point": p.tolist(), "reaches_target": bool(low_fn <= mid)},
+        {"target_point": p.tolist(), "reaches_target": bool(low_fn <= below)},
     )
 
 

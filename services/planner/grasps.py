@@ -132,6 +132,7 @@ class GripperModel:
         self.hand = trimesh.load(ASSETS / "meshes" / "hand.stl", force="mesh")
         self.finger = trimesh.load(ASSETS / "meshes" / "finger.stl", force="mesh")
         self._bvh: dict[int, object] = {}
+        self._fill: dict[int, np.ndarray] = {}
 
     def bvh(self, mesh: trimesh.Trimesh):
         """The FCL BVH of one of the gripper's meshes, built once (a query per grasp candidate reuses it)."""
@@ -143,12 +144,11 @@ class GripperModel:
         """(P, 3) points filling one of the gripper's meshes (its frame, m): the centres of a ``pitch`` voxel
         grid inside it and samples on its surface, so that every point of the solid lies within about
         ``pitch`` of one; built once."""
-        key = -id(mesh)
-        if key not in self._bvh:
+        if id(mesh) not in self._fill:
             inner = mesh.voxelized(pitch).fill().points
             surf = trimesh.sample.sample_surface(mesh, 1500, seed=0)[0]
-            self._bvh[key] = np.concatenate([inner, surf])
-        return self._bvh[key]
+            self._fill[id(mesh)] = np.concatenate([inner, surf])
+        return self._fill[id(mesh)]
 
     def parts(self, T_world_ee: np.ndarray, opening: float) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
         """(mesh, transform) of hand, left and right finger for a per-finger ``opening`` (0–0.04 m)."""
@@ -281,9 +281,7 @@ class AntipodalSampler:
         grasps.sort(key=lambda g: -g.score)
         if cloud is not None and len(cloud):
             near = self._near_cloud(np.asarray(cloud, dtype=np.float64), grasps)
-            grasps = [g for g, n in zip(grasps, near, strict=True) if not n] + [
-                g for g, n in zip(grasps, near, strict=True) if n
-            ]
+            grasps = [grasps[i] for i in np.argsort(near, kind="stable")]  # clear first, order kept
         return grasps[: cfg.max_candidates]
 
     def _near_cloud(self, cloud: np.ndarray, grasps: list[Grasp]) -> list[bool]:
@@ -293,16 +291,18 @@ class AntipodalSampler:
             return [False] * len(grasps)
         tree = cKDTree(cloud)
         r = self.cfg.cloud_clearance
-        out = []
-        for g in grasps:
-            hit = False
-            for mesh, pose in self.gripper.parts(g.T_world_ee, g.width / 2 + self.cfg.clearance):
-                pts = self.gripper.fill_points(mesh) @ pose[:3, :3].T + pose[:3, 3]
-                if np.isfinite(tree.query(pts, distance_upper_bound=r)[0]).any():
-                    hit = True
-                    break
-            out.append(hit)
-        return out
+
+        def near(g: Grasp) -> bool:
+            return any(
+                np.isfinite(
+                    tree.query(self.gripper.fill_points(m) @ T[:3, :3].T + T[:3, 3], distance_upper_bound=r)[
+                        0
+                    ]
+                ).any()
+                for m, T in self.gripper.parts(g.T_world_ee, g.width / 2 + self.cfg.clearance)
+            )
+
+        return [near(g) for g in grasps]
 
     def _collect(
         self, candidates, order, manager, table_height, centre, scale, fallback: bool

@@ -49,11 +49,13 @@ def sweep(
     A variant whose function part would pass over the target (its lowest point in the target's top quarter
     or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
     does not; when none does, the variant is kept as it is."""
-    for k in range(8):
-        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points)
+    first = _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points)
+    plan = first
+    for k in range(1, 8):
         if plan.vectors["reaches_target"]:
             return plan
-    return _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points)
+        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points)
+    return plan if plan.vectors["reaches_target"] else first
 
 
 def _sweep_once(

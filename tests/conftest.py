@@ -4,6 +4,35 @@ from services.simulator.io import write_scene
 from services.simulator.scene import sample_scene
 
 
+def _retry_hypothesis_lambda_parsing() -> None:
+    """Hypothesis describes each lambda of a strategy by ``ast.parse``-ing its source file. On Python 3.11
+    that parse can raise a spurious ``SystemError: AST constructor recursion depth mismatch`` when other
+    threads run (CPython gh-106905; it failed ``tests/gateway/test_schemathesis.py`` once in CI, and the
+    replay then differed: ``FlakyFailure``). A parse is pure, so it is retried; after three such errors the
+    lambda gets Hypothesis's own 'unknown body' description, which only affects how it is printed."""
+    try:
+        from hypothesis.internal import lambda_sources
+    except ImportError:  # pragma: no cover - hypothesis comes with the dev extra
+        return
+    original = lambda_sources._lambda_description
+    if getattr(original, "_grow2_retry", False):
+        return
+
+    def described(f, *args, **kwargs):
+        for _ in range(3):
+            try:
+                return original(f, *args, **kwargs)
+            except SystemError:
+                continue
+        return "lambda: <unknown>"
+
+    described._grow2_retry = True
+    lambda_sources._lambda_description = described
+
+
+_retry_hypothesis_lambda_parsing()
+
+
 @pytest.fixture(scope="session")
 def scene_dir(tmp_path_factory):
     """One occluded cut scene written to disk, shared by the read-only tests."""

@@ -25,7 +25,7 @@ def _ctx(tmp_path):
 
 
 def test_a_failed_choice_is_re_selected_with_its_reason(tmp_path):
-    job = run_embedded(_ctx(tmp_path), _request(attempts=3))
+    job = run_embedded(_ctx(tmp_path), _request(attempts=3, plan_timeout=60.0))  # a loaded machine's budget
     assert job["status"] == "succeeded", job["error"]
     r = GroundResult.model_validate(job["result"])
     tried = r.selection.attempts
@@ -79,15 +79,18 @@ class _NoFinish(MemoryJobStore):
 
 def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     ctx, store = _ctx(tmp_path), _NoFinish()
-    store.create("j", _request(attempts=3))
+    # A wide planner budget (plan_timeout): the premise below must not depend on how loaded the machine is.
+    store.create("j", _request(attempts=3, plan_timeout=60.0))
     run_inline(ctx, store, "j")
     tried = store.result["selection"]["attempts"]  # 2 or 3: see the first test
     assert len(tried) >= 2 and tried[0]["tool"] == "knife", tried  # the premise: the knife fails first
-    assert tried[-1]["outcome"] == "planned" and all(a["outcome"] == "failed" for a in tried[:-1])
+    # Every attempt but the last failed (that is why the next one ran). Whether the last one planned is up
+    # to the RRT budget (wall-clock) and is the first test's concern, not this one's.
+    assert all(a["outcome"] == "failed" for a in tried[:-1]), tried
     n_events = len(store.events("j"))
     first = store.outputs("j")["select"]
     second = store.outputs("j")["select@2"]
-    assert first["selection"]["tool"] == "knife" and second["selection"]["tool"] != "knife"
+    assert first["selection"]["tool"] == "knife" and second["selection"]["tool"] != "knife", (first, second)
     # The target stayed: attempt 2 reused its mesh and views; the new tool got its own.
     outs = store.outputs("j")
     assert outs["reconstruct@2/target"] == outs["reconstruct/target"]
@@ -97,9 +100,9 @@ def test_a_redelivered_task_of_an_attempt_redoes_nothing(tmp_path):
     assert run_stage(ctx, store, "j", "select", attempt=2) == second
     assert run_stage(ctx, store, "j", "select", attempt=1) == first
     assert run_stage(ctx, store, "j", "feasibility", attempt=1) == store.outputs("j")["feasibility"]
-    assert len(store.events("j")) == n_events
+    assert len(store.events("j")) == n_events, store.events("j")[n_events:]
     # The graph loops back from attempt 1's verdict to attempt 2's select, and not beyond the bound.
     st1 = load_state(store, "j", 1)
     step = next_step("feasibility" if not st1.has("plan") else "plan", st1)
-    assert step is not None and (step[0].name, step[1]) == ("select", 2)
-    assert load_state(store, "j").attempt == len(tried)
+    assert step is not None and (step[0].name, step[1]) == ("select", 2), step
+    assert load_state(store, "j").attempt == len(tried), tried

@@ -4,7 +4,8 @@ Regions are the ground-truth part faces of the scene's first acceptable tool (gr
 the target (function part), in the world frame; the other objects are obstacles. Reports the median and
 p90 wall time of key poses + grasps + motion and the success rate per task type, and re-checks every
 returned trajectory with the independent FK/FCL checker. Target: median <= 1 s on 2 cores for the plans
-found on the first (grasp, key-pose variant) try; every scene's median and p90 are printed beside it.
+found on the first motion-planned (grasp, key-pose variant) pair (pairs the IK screen rejects before it
+cost milliseconds, and their time is counted); every scene's median and p90 are printed beside it.
 
     python bench/planning.py [--quick] [--scenes 50]
 """
@@ -20,7 +21,7 @@ import trimesh
 
 from services.common.errors import InvalidInputError
 from services.common.vocab import PLANNED_TASKS
-from services.planner.check import PandaModel, check_trajectory
+from services.planner.check import check_trajectory, panda_model
 from services.planner.config import MotionSettings
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
@@ -46,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     n = args.scenes or (10 if args.quick else 50)
     args.timeout = args.timeout or (4.0 if args.quick else 10.0)
-    model = PandaModel()
+    model = panda_model()
     times, by_task, checked, reasons, first_try = [], defaultdict(list), [], defaultdict(int), []
     t_all = time.perf_counter()
     for i in range(n):
@@ -74,7 +75,9 @@ def main() -> None:
         by_task[task].append(ok)
         if not ok:
             reasons[(why or "")[:70]] += 1
-        if ok and not out.motion.failures:  # the first (grasp, key-pose variant) pair planned
+        if (
+            ok and not out.motion.failures
+        ):  # the first motion-planned pair succeeded (screened pairs are cheap)
             first_try.append(dt)
         if ok:
             traj = out.motion.trajectory
@@ -101,7 +104,7 @@ def main() -> None:
     if first_try:
         f = np.array(first_try)
         print(
-            f"plans found on the first (grasp, variant) try ({len(f)}): median {np.median(f):.2f} s, p90 "
+            f"plans whose first motion-planned (grasp, variant) pair succeeded ({len(f)}): median {np.median(f):.2f} s, p90 "
             f"{np.percentile(f, 90):.2f} s (median <= 1 s: {'PASS' if np.median(f) <= 1.0 else 'FAIL'})"
         )
     for task in PLANNED_TASKS:

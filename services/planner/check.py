@@ -3,7 +3,9 @@ FCL collision tests (python-fcl via trimesh) of every link, the attached tool an
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,25 @@ class PandaModel(Kinematics):
         self.meshes: dict[str, tuple[trimesh.Trimesh, np.ndarray]] = {  # type: ignore[assignment]
             link: (trimesh.load(path, force="mesh"), origin) for link, (path, origin) in self.meshes.items()
         }
+        # The lowest point of a link mesh is a vertex of its hull (link frame, (n, 3) m).
+        self.hulls = {link: mesh.convex_hull.vertices for link, (mesh, _) in self.meshes.items()}
+        self._local = threading.local()
+
+    def robot_manager(self) -> CollisionManager:
+        """The links' FCL collision manager, built once per thread (its BVHs cost ~40 ms; callers set every
+        link's transform before a query)."""
+        m = getattr(self._local, "robot", None)
+        if m is None:
+            m = self._local.robot = CollisionManager()
+            for link, (mesh, _) in self.meshes.items():
+                m.add_object(link, mesh)
+        return m
+
+
+@lru_cache(maxsize=1)
+def panda_model() -> PandaModel:
+    """The process's shared :class:`PandaModel` (read-only after construction; per-thread managers)."""
+    return PandaModel()
 
 
 @dataclass
@@ -55,15 +76,9 @@ def check_trajectory(
     static = CollisionManager()
     for name, mesh in obstacles.items():
         static.add_object(name, mesh)
-    robot = CollisionManager()
-    hulls = {}
-    for link, (mesh, _) in model.meshes.items():
-        robot.add_object(link, mesh)
-        hulls[link] = mesh.convex_hull.vertices  # the lowest point of a mesh is a hull vertex
-    tool_static = CollisionManager()
-    carried = CollisionManager()
+    robot, hulls = model.robot_manager(), model.hulls
+    carried = CollisionManager()  # the tool: where it lies until it is attached, then moved with the hand
     if tool is not None:
-        tool_static.add_object("tool", tool)
         carried.add_object("tool", tool)
     attach_at = next((b for n, _, b in traj.segments if n == attach_after), None)
     hand_links = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}
@@ -81,7 +96,7 @@ def check_trajectory(
                 link, other = sorted(pairs)[0]
                 return CheckReport(False, {"waypoint": i, "link": link, "with": [other]}, i + 1)
         if tool is not None and not attached:
-            hit, pairs = robot.in_collision_other(tool_static, return_names=True)
+            hit, pairs = robot.in_collision_other(carried, return_names=True)
             bad = sorted(link for link, _ in pairs if link not in hand_links)
             if hit and bad:
                 return CheckReport(False, {"waypoint": i, "link": bad[0], "with": ["tool"]}, i + 1)

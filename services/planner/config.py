@@ -72,7 +72,8 @@ class MotionSettings:
     straight_tolerance: float = 0.02  # m, hand position off the screw path
     straight_tolerance_deg: float = 10.0  # hand orientation off the screw path
     timeout: float = 60.0
-    max_attempts: int = 40
+    max_attempts: int = 40  # pairs motion-planned (RRT); pairs the cheap screen rejects do not count
+    variants: int = 48  # key-pose variants per grasp in the pair grid (repeats are skipped)
     seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory
 
 

@@ -4,8 +4,9 @@ at the first failure (each failure has a machine-readable ``code`` and a sentenc
 1. ``no_antipodal_pair`` / ``no_grasp``: the grasp region has no antipodal pair that fits the Panda's
    opening, or none of its grasps clears the table and the target (thin parts lying flat are held by the
    fingertips; see :mod:`services.planner.grasps`).
-2. ``unreachable``: for no (grasp, key-pose variant) pair does every hand pose — the grasp and each key
-   pose — have a collision-free IK solution (:class:`services.planner.motion.IKScreen`).
+2. ``unreachable``: for no (grasp, key-pose variant) pair does every hand pose — the pre-grasp, the grasp
+   and each key pose — have a collision-free IK solution (:class:`services.planner.motion.PairScreen`,
+   the planner's own screen, over its pair order; ``reach_pairs`` pairs are IK-screened at most).
 3. ``function_geometry``: the tool's function part lacks the shape the task needs, measured on its region
    of the reconstructed mesh (:class:`services.planner.config.FeasibilitySettings`).
 
@@ -102,7 +103,7 @@ def check_feasibility(
     """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
     ``grasp_part``, ``function_part`` (for the sentences). ``start_q``: the arm's start (7 or 9 joint
     positions, rad); ``table_z``: the table top's height in the base frame (m)."""
-    from services.planner.motion import TABLE, IKScreen, PandaPlanner, reach_problem, tool_under_table
+    from services.planner.motion import TABLE, IKScreen, PairScreen, PandaPlanner, pair_order
 
     s = settings or FeasibilitySettings()
     ks = (key_settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
@@ -144,35 +145,33 @@ def check_feasibility(
             checks,
         )
     planner = PandaPlanner()
-    screen = IKScreen(
-        planner.world(None, target, [], point_cloud, TABLE, table_z), start_configuration(start_q)
-    )
+    ik = IKScreen(planner.world(None, target, [], point_cloud, TABLE, table_z), start_configuration(start_q))
     tool_pts = np.asarray(tool.vertices, dtype=np.float64)
+
+    def motions(variant: int) -> list[tuple[str, np.ndarray]]:
+        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts)
+        return [(kp.name, kp.M) for kp in plan.poses]
+
+    screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance)
+    order = pair_order(len(grasps), planner.cfg.variants, planner.cfg.max_attempts)
     why: Counter = Counter()
-    reached = None
-    for k in range(s.reach_pairs):
-        g, variant = grasps[k % len(grasps)], k
+    reached, k = None, 0  # k: pairs IK-screened (the costly part; the table and reach tests are not counted)
+    for index, (gi, variant) in enumerate(order):
+        if k >= s.reach_pairs:
+            break
         try:
-            plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts)
+            if screen.motions(variant) is None:
+                continue
         except InvalidInputError as exc:
             return Verdict(False, "function_geometry", f"no key poses: {exc}", checks, grasps)
-        poses = [("grasp", g.T_world_ee), *[(kp.name, kp.M @ g.T_world_ee) for kp in plan.poses]]
-        under = [
-            (kp.name, r) for kp in plan.poses if (r := tool_under_table(kp.M, tool_pts, table_z=table_z))
-        ]
-        bad = (
-            under[0]
-            if under
-            else next(
-                ((n, r) for n, T in poses if (r := reach_problem(T, table_z) or screen(T))),
-                None,
-            )
-        )
+        if (bad := screen(grasps[gi], variant, use_ik=False)) is None:
+            k += 1
+            bad = screen(grasps[gi], variant)
         if bad is None:
-            reached = {"grasp": k % len(grasps), "variant": variant}
+            reached = {"pair": index, "grasp": gi, "variant": variant}
             break
         why[bad] += 1
-    checks["reach"] = {"pairs_tried": min(k + 1, s.reach_pairs), **(reached or {})}
+    checks["reach"] = {"pairs_tried": k, **(reached or {})}
     if reached is None:
         (pose, r), _ = why.most_common(1)[0]
         checks["reach"]["first_failure"] = {"pose": pose, "reason": r}

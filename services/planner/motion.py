@@ -6,13 +6,15 @@ interaction segments (pre-X → post-X) collisions between the tool and the targ
 a pound is contact by definition — while the arm itself still avoids the target.
 
 Sequence: start → pre-grasp (``pregrasp_distance`` back along the approach) → grasp (straight line) →
-lift the tool (``retreat_height`` up) → each end-effector key pose. If a step fails, the next grasp
-candidate and key-pose variant are tried until ``timeout`` (default 60 s, as the paper).
+lift the tool (``retreat_height`` up) → each end-effector key pose. If a step fails, the next (grasp
+candidate, key-pose variant) pair is tried until ``timeout`` (default 60 s, as the paper); pairs that fail a
+cheap screen (tool under the table, out of reach, no collision-free IK) are skipped before any RRT.
 """
 
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -56,9 +58,18 @@ class MotionResult:
     grasp: Grasp | None
     ee_poses: list[tuple[str, np.ndarray]]
     variant: int | None
-    failures: list[dict]
+    failures: list[dict]  # the motion-planned pairs that failed: attempt, grasp, variant, step, reason
     elapsed: float
     finger_opening: float | None = None
+    # Pairs the cheap screen (PairScreen) rejected before any motion planning: step, reason, pairs (count).
+    screened: list[dict] = field(default_factory=list)
+    pairs: int = 0  # the (grasp, variant) pairs the search could try (pair_order)
+
+    def failure_summary(self, n: int = 3) -> str:
+        """The last ``n`` planned pairs' failures, then the screen's ``n`` commonest rejections."""
+        parts = [f"{f['step']}: {f['reason']}" for f in self.failures[-n:]]
+        parts += [f"{f['step']}: {f['reason']} ({f['pairs']} pairs)" for f in self.screened[:n]]
+        return "; ".join(parts)
 
 
 def _pose(T: np.ndarray):
@@ -111,6 +122,7 @@ class IKScreen:
     def __init__(self, planner, start_q: np.ndarray, seed: int = 0, tries: int = 20) -> None:
         self.pl, self.q0, self.tries = planner, np.asarray(start_q, dtype=np.float64), tries
         self.rng = np.random.default_rng(seed)
+        self.last: np.ndarray | None = None  # the last solution found (9,)
         self.idx = planner.link_name_2_idx[planner.move_group]
         lim = np.array([np.ravel(x)[:2] for x in planner.pinocchio_model.get_joint_limits()[:7]])
         self.lo, self.hi = lim[:, 0], lim[:, 1]
@@ -118,20 +130,96 @@ class IKScreen:
     def __call__(self, T_world_ee: np.ndarray) -> str | None:
         pl, pose = self.pl, _pose(T_world_ee)
         hit: str | None = None
+        # The last solution first: a pair's poses (pre-grasp, grasp, pre-X, post-X) are near each other.
+        inits = [self.last] if self.last is not None else []
         for k in range(self.tries):
             init = self.q0.copy()
             if k:
                 init[:7] = self.rng.uniform(self.lo, self.hi)
+            inits.append(init)
+        for init in inits[: self.tries]:
             q, ok, _ = pl.pinocchio_model.compute_IK_CLIK(self.idx, pose, init, [])
             if not ok or not pl.wrap_joint_limit(q):
                 continue
             pl.planning_world.set_qpos_all(q[pl.move_group_joint_indices])
             coll = pl.planning_world.check_collision()
             if not coll:
+                self.last = q.copy()
                 return None
             c = coll[0]
             hit = f"{c.link_name1 or c.object_name1} would hit {c.object_name2 or c.link_name2}"
         return f"no collision-free IK solution ({hit})" if hit else "no IK solution (out of reach)"
+
+
+def pair_order(n_grasps: int, n_variants: int, diagonal: int) -> list[tuple[int, int]]:
+    """Every (grasp index, key-pose variant) pair of the ``n_grasps`` × ``n_variants`` grid, in the order
+    they are tried: first the diagonal k → (k mod n_grasps, k) for k < ``diagonal`` (each ranked grasp with
+    new variants), then the rest by variant, then grasp rank (a grasp that needs one particular spin of the
+    key poses is found without waiting for the diagonal to pair them)."""
+    out = [(k % n_grasps, k) for k in range(diagonal)]
+    seen = set(out)
+    out += [(g, v) for v in range(n_variants) for g in range(n_grasps) if (g, v) not in seen]
+    return out
+
+
+class PairScreen:
+    """Cheap necessary conditions for a (grasp, key-pose variant) pair, checked before any motion is
+    planned: the tool above the table at every key pose (:func:`tool_under_table`), every hand pose
+    within reach (:func:`reach_problem`) and, with an ``ik`` screen, a collision-free IK solution for the
+    pre-grasp, the grasp and each key pose (:class:`IKScreen`). ``key_poses(variant)`` → [(name, M)]
+    object-level motions, computed once per variant; a variant whose motions repeat an earlier one's is
+    reported as such (``motions`` → None) so it is not tried twice."""
+
+    def __init__(
+        self,
+        key_poses: Callable[[int], list[tuple[str, np.ndarray]]],
+        tool_points: np.ndarray,
+        ik: IKScreen | None = None,
+        table_z: float = 0.0,
+        pregrasp_distance: float = 0.08,
+    ) -> None:
+        self.key_poses, self.tool_pts, self.ik = key_poses, tool_points, ik
+        self.table_z, self.pregrasp = table_z, pregrasp_distance
+        self._motions: dict[int, list[tuple[str, np.ndarray]] | None] = {}
+        self._under: dict[int, tuple[str, str] | None] = {}
+        self._seen: set[bytes] = set()
+
+    def motions(self, variant: int) -> list[tuple[str, np.ndarray]] | None:
+        """The variant's object-level key poses, or None when an earlier variant had the same ones."""
+        if variant not in self._motions:
+            m = self.key_poses(variant)
+            key = np.round(np.stack([M for _, M in m]), 5).tobytes()
+            self._motions[variant] = None if key in self._seen else m
+            self._seen.add(key)
+        return self._motions[variant]
+
+    def __call__(self, grasp: Grasp, variant: int, use_ik: bool = True) -> tuple[str, str] | None:
+        """(step, reason) of the first condition this pair fails, or None (``use_ik`` False: the table and
+        reach conditions only). ``variant`` must have motions."""
+        motions = self._motions[variant]
+        assert motions is not None
+        if variant not in self._under:
+            self._under[variant] = next(
+                (
+                    (n, r)
+                    for n, M in motions
+                    if (r := tool_under_table(M, self.tool_pts, table_z=self.table_z))
+                ),
+                None,
+            )
+        if (bad := self._under[variant]) is not None:
+            return bad
+        pre = grasp.T_world_ee.copy()
+        pre[:3, 3] -= self.pregrasp * grasp.T_world_ee[:3, 2]
+        poses = [("grasp", grasp.T_world_ee), *[(n, M @ grasp.T_world_ee) for n, M in motions]]
+        for n, T in poses:
+            if (r := reach_problem(T, self.table_z)) is not None:
+                return n, r
+        if use_ik and self.ik is not None:
+            for n, T in [("pre-grasp", pre), *poses]:
+                if (r := self.ik(T)) is not None:
+                    return n, r
+        return None
 
 
 class PandaPlanner:
@@ -202,8 +290,10 @@ class PandaPlanner:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
         [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
         (an independent re-check) may reject a planned trajectory with a reason; the attempt then counts as
-        failed and the next grasp / variant is tried. Attempt k pairs grasp k mod len(grasps) with key-pose
-        variant k; ``first`` is where to start (the feasibility check's reachable pair)."""
+        failed and the next grasp / variant is tried. Pairs come in :func:`pair_order`; each is screened
+        (:class:`PairScreen`: table, reach, IK) before it is motion-planned, and at most ``max_attempts``
+        are planned within ``timeout``. ``first``: the index in that order to start at (the feasibility
+        check's reachable pair; the pairs before it failed its screen)."""
         cfg = self.cfg
         q = start_configuration(start_q)
         if not grasps:
@@ -213,21 +303,30 @@ class PandaPlanner:
             fail = [{"attempt": 0, "step": "start", "reason": why}]
             return MotionResult(False, None, None, [], None, fail, time.perf_counter() - t0)
         failures: list[dict] = []
+        screened: Counter = Counter()
         attempt = 0
         tool_pts = np.asarray(tool.vertices, dtype=np.float64)
-        for k in range(first, first + cfg.max_attempts):
-            if time.perf_counter() - t0 >= cfg.timeout:
+        ik = IKScreen(self.world(None, target, obstacles, point_cloud, table, table_z), q, seed=cfg.seed)
+        screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance)
+        order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
+
+        def result(ok: bool, *extra) -> MotionResult:
+            out = [{"step": st, "reason": r, "pairs": c} for (st, r), c in screened.most_common()]
+            return MotionResult(
+                ok, *extra, failures, time.perf_counter() - t0, screened=out, pairs=len(order)
+            )
+
+        for gi, variant in order[first:]:
+            if time.perf_counter() - t0 >= cfg.timeout or attempt >= cfg.max_attempts:
                 break
-            grasp, variant = grasps[k % len(grasps)], k  # resample grasp and key poses together
-            attempt += 1
-            motions = key_poses(variant)
-            ee = [(n, M @ grasp.T_world_ee) for n, M in motions]
-            reasons = [(n, reach_problem(T, table_z)) for n, T in [("grasp", grasp.T_world_ee), *ee]]
-            reasons += [(n, tool_under_table(M, tool_pts, table_z=table_z)) for n, M in motions]
-            bad = [(n, r) for n, r in reasons if r]
-            if bad:
-                failures.append({"attempt": attempt, "step": bad[0][0], "reason": bad[0][1]})
+            if screen.motions(variant) is None:
                 continue
+            grasp = grasps[gi]
+            if (bad := screen(grasp, variant)) is not None:
+                screened[bad] += 1
+                continue
+            attempt += 1
+            ee = [(n, M @ grasp.T_world_ee) for n, M in screen.motions(variant)]
             import mplib
 
             mplib.set_global_seed(cfg.seed + attempt)
@@ -235,11 +334,11 @@ class PandaPlanner:
             if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
                 res = {"step": "re-check", "reason": why}
             if isinstance(res, Trajectory):
-                return MotionResult(
-                    True, res, grasp, ee, variant, failures, time.perf_counter() - t0, grasp.opening
-                )
-            failures.append({"attempt": attempt, **res})
-        return MotionResult(False, None, None, [], None, failures, time.perf_counter() - t0)
+                r = result(True, res, grasp, ee, variant)
+                r.finger_opening = grasp.opening
+                return r
+            failures.append({"attempt": attempt, "grasp": gi, "variant": variant, **res})
+        return result(False, None, None, [], None)
 
     def start_problem(self, q, tool, target, obstacles, point_cloud, table, table_z=0.0) -> str | None:
         """Why the start configuration ``q`` (9,) cannot be planned from (the arm already touches the table,

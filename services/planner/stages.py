@@ -131,7 +131,7 @@ def _from_check(ctx, state: State) -> tuple[int, list | None]:
     f = FeasibilityOut.maybe(state)
     if f is None:
         return 0, None
-    first = int((f.checks.get("reach") or {}).get("variant", 0))
+    first = int((f.checks.get("reach") or {}).get("pair", 0))  # an index in motion.pair_order
     return first, grasps_from_arrays(ctx.artifacts.get_arrays(f.grasps)) if f.grasps else None
 
 

@@ -10,7 +10,7 @@ import trimesh
 
 from services.common.geometry import pose_out
 from services.common.robot import HOME
-from services.planner.check import PandaModel, check_trajectory
+from services.planner.check import check_trajectory, panda_model
 from services.planner.config import KeyPoseSettings, MotionSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
 from services.planner.motion import MotionResult, PandaPlanner
@@ -58,6 +58,7 @@ class PlanOutput:
             "trajectory": None if traj is None else traj.to_dict(),
             "steps": [] if traj is None or self.grasp is None else steps(traj, self.grasp),
             "attempt_failures": [] if self.motion is None else self.motion.failures,
+            "screened_pairs": [] if self.motion is None else self.motion.screened,
             "n_grasps": self.n_grasps,
             "timings": self.timings,
         }
@@ -120,7 +121,7 @@ def plan_tool_use(
             ).poses
         ]
 
-    model = PandaModel()
+    model = panda_model()
     named = {"target": target, **{f"obstacle{i}": m for i, m in enumerate(obstacles)}}
 
     def recheck(traj, grasp: Grasp) -> str | None:
@@ -156,7 +157,7 @@ def plan_tool_use(
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts)
-    failure = None if res.success else "; ".join(f"{f['step']}: {f['reason']}" for f in res.failures[-3:])
+    failure = None if res.success else res.failure_summary()
     return PlanOutput(
         task, res.success, _kp(plan), res.grasp, res.ee_poses, res, len(grasps), timings, failure
     )

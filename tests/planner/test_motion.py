@@ -5,7 +5,8 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory, pose_error
-from services.planner.motion import off_screw_path
+from services.planner.grasps import Grasp
+from services.planner.motion import PairScreen, off_screw_path, pair_order
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object
@@ -132,3 +133,34 @@ def test_the_screw_path_distance_is_measured_against_the_straight_move():
     wrong = np.eye(4)
     wrong[:3, :3] = Rotation.from_euler("x", 30, degrees=True).as_matrix()
     assert off_screw_path([wrong], T0, T2)[1] == pytest.approx(30.0, abs=0.5)
+
+
+def test_the_pair_order_covers_the_grid_once_with_the_diagonal_first():
+    order = pair_order(5, 12, 8)
+    assert order[:8] == [(k % 5, k) for k in range(8)]
+    assert len(order) == len(set(order)) == 5 * 12
+    assert set(order) == {(g, v) for g in range(5) for v in range(12)}
+    # After the diagonal: variant by variant, each with every grasp in rank order.
+    assert order[8:13] == [(1, 0), (2, 0), (3, 0), (4, 0), (0, 1)]
+
+
+def test_the_pair_screen_rejects_a_tool_in_the_table_and_an_unreachable_pose_and_skips_repeats():
+    down = np.diag([1.0, -1.0, -1.0, 1.0])  # panda_hand pointing down
+    down[:3, 3] = [0.5, 0.0, 0.2]
+    grasp = Grasp(down, 0.02, np.zeros((2, 3)), 1.0)
+    tool_pts = np.array(
+        [[0.5, 0.0, 0.0], [0.6, 0.0, 0.02]]
+    )  # the tool on the table, its handle under the hand
+    moves = {
+        0: [("pre-pound", translation([0.0, 0.0, -0.05]))],  # 5 cm into the table
+        1: [("pre-pound", translation([0.0, 0.1, 0.1]))],
+        2: [("pre-pound", translation([0.0, 0.1, 0.1]))],  # the same poses as variant 1
+        3: [("pre-pound", translation([1.5, 0.0, 0.1]))],  # 2 m from the shoulder
+    }
+    screen = PairScreen(lambda v: moves[v], tool_pts, ik=None)
+    assert [screen.motions(v) is None for v in range(4)] == [False, False, True, False]
+    step, why = screen(grasp, 0)
+    assert step == "pre-pound" and "50 mm inside the table" in why
+    assert screen(grasp, 1) is None
+    step, why = screen(grasp, 3)
+    assert step == "pre-pound" and "beyond the Panda's reach" in why

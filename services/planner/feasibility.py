@@ -104,6 +104,7 @@ def check_feasibility(
     ``grasp_part``, ``function_part`` (for the sentences). ``start_q``: the arm's start (7 or 9 joint
     positions, rad); ``table_z``: the table top's height in the base frame (m)."""
     from services.planner.motion import TABLE, IKScreen, PairScreen, PandaPlanner, pair_order
+    from services.planner.tool_use import obstacle_points, surface_points
 
     s = settings or FeasibilitySettings()
     ks = (key_settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
@@ -146,10 +147,11 @@ def check_feasibility(
         )
     planner = PandaPlanner()
     ik = IKScreen(planner.world(None, target, [], point_cloud, TABLE, table_z), start_configuration(start_q))
-    tool_pts = np.asarray(tool.vertices, dtype=np.float64)
+    # The planner's own key-pose inputs (services.planner.tool_use), so a pair index means the same there.
+    tool_pts, others = surface_points(tool), obstacle_points([], point_cloud)
 
     def motions(variant: int) -> list[tuple[str, np.ndarray]]:
-        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts)
+        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others)
         return [(kp.name, kp.M) for kp in plan.poses]
 
     screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance)

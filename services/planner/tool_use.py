@@ -64,6 +64,27 @@ class PlanOutput:
         }
 
 
+def surface_points(mesh: trimesh.Trimesh, n: int = 1500) -> np.ndarray:
+    """(V + n, 3) the mesh's vertices and ``n`` area-uniform surface samples (fixed seed): what table and
+    obstacle clearances are measured on (a box's flat faces have vertices at their corners only)."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    if len(mesh.faces) == 0:
+        return v
+    samples, _ = trimesh.sample.sample_surface(mesh, n, seed=0)
+    return np.concatenate([v, np.asarray(samples, dtype=np.float64)])
+
+
+def obstacle_points(
+    obstacles: list[trimesh.Trimesh], point_cloud: np.ndarray | None = None, n: int = 1500
+) -> np.ndarray | None:
+    """(M, 3) world points of everything but the tool and the target: the observed ``point_cloud`` and
+    :func:`surface_points` of each obstacle mesh; None when there is neither."""
+    parts = [surface_points(m, n) for m in obstacles]
+    if point_cloud is not None and len(point_cloud):
+        parts.append(np.asarray(point_cloud, dtype=np.float64).reshape(-1, 3))
+    return np.concatenate(parts) if parts else None
+
+
 def plan_tool_use(
     task: str,
     tool: trimesh.Trimesh,
@@ -89,9 +110,10 @@ def plan_tool_use(
     ``start_q``: the arm's start (7 or 9 joint positions, rad); ``table_z``: the table top's height (m)."""
     s = (settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
     obstacles = obstacles or []
-    tool_pts = np.asarray(tool.vertices, dtype=np.float64)
+    tool_pts = surface_points(tool)
+    others = obstacle_points(obstacles, point_cloud)
     t0 = time.perf_counter()
-    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts)
+    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts, others)
     t1 = time.perf_counter()
     if grasps is None:
         sampler = sampler or AntipodalSampler()
@@ -117,7 +139,7 @@ def plan_tool_use(
         return [
             (k.name, k.M)
             for k in key_poses(
-                task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts
+                task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts, others
             ).poses
         ]
 
@@ -156,7 +178,9 @@ def plan_tool_use(
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
-    plan = key_poses(task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts)
+    plan = key_poses(
+        task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts, others
+    )
     failure = None if res.success else res.failure_summary()
     return PlanOutput(
         task, res.success, _kp(plan), res.grasp, res.ee_poses, res, len(grasps), timings, failure

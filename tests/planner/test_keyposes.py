@@ -201,3 +201,50 @@ def test_a_sweep_variant_that_would_pass_over_the_target_gives_way_to_one_that_p
     flat = region("plate", "well", at=(0.55, 0.0))  # 6 mm high: no broom variant reaches below 4.5 mm
     plan = sweep(tool, flat, S, d, 1, grasp, whole)
     assert plan.variant == 1 and not plan.vectors["reaches_target"]
+
+
+def test_the_clearance_lift_is_the_obstacle_height_under_the_swept_tool_plus_the_clearance():
+    from services.planner.skills.sweep import clearance_lift
+
+    tool = np.array([[0.0, 0.0, 0.005], [0.02, 0.0, 0.005], [0.0, 0.01, 0.02]])  # a blade 5 mm up
+    d = np.array([0.0, 1.0, 0.0])
+    bar = np.array([[x, 0.10, 0.018] for x in np.linspace(-0.05, 0.05, 21)])  # an 18 mm bar 10 cm ahead
+    assert clearance_lift(tool, np.eye(4), d, 0.15, bar, 0.005) == pytest.approx(0.018 + 0.005 - 0.005)
+    assert clearance_lift(tool, np.eye(4), d, 0.05, bar, 0.005) == 0.0  # the sweep stops short of it
+    beside = bar + [0.2, 0.0, 0.0]
+    assert clearance_lift(tool, np.eye(4), d, 0.15, beside, 0.005) == 0.0  # not under the path
+    flat = bar * [1.0, 1.0, 0.0] + [0.0, 0.0, 0.002]
+    assert clearance_lift(tool, np.eye(4), d, 0.15, flat, 0.005) == 0.0  # on the table: ignored
+
+
+def test_a_sweep_passes_over_a_low_object_in_its_path_but_not_over_the_target(region):
+    """A knife lying against the block's near side: the broom's poses rise to pass 5 mm over it while the
+    bristles still push the block's lower three quarters; a box as tall as the block is not passed over."""
+    from services.planner.skills.sweep import sweep
+    from services.simulator.objects import build_object
+    from services.simulator.scene import rot_z, translation
+
+    at, yaw, d = (0.4, -0.3), np.pi / 2, np.array([0.0, 1.0, 0.0])
+    tool = region("broom", "bristles", at=at, yaw=yaw)
+    grasp = region("broom", "handle", at=at, yaw=yaw)
+    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
+    whole = build_object("broom", 0).vertices @ T[:3, :3].T + T[:3, 3]
+    block = region("block", "block", at=(0.55, 0.0))
+    free = sweep(tool, block, S, d, 0, grasp, whole)
+    y0 = block.points[:, 1].min()
+    xs, ys = np.meshgrid(np.linspace(0.40, 0.70, 61), np.linspace(y0 - 0.09, y0 - 0.002, 40))
+    knife = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.012)], axis=1)  # 12 mm high, in the path
+    over = sweep(tool, block, S, d, 0, grasp, whole, knife)
+
+    def lowest(plan) -> float:
+        M = plan.poses[0].M
+        return float((whole @ M[:3, :3].T + M[:3, 3])[:, 2].min())
+
+    assert over.vectors["over_obstacle"] and over.vectors["reaches_target"]
+    assert lowest(free) < 0.012  # the premise: without the knife's points the broom would hit it
+    assert lowest(over) == pytest.approx(0.012 + S.table_clearance, abs=1e-6)
+    np.testing.assert_allclose(over.poses[0].M[:2], free.poses[0].M[:2])  # only raised
+    tall = knife * [1.0, 1.0, 0.0] + [0.0, 0.0, float(block.points[:, 2].max())]
+    blocked = sweep(tool, block, S, d, 0, grasp, whole, tall)
+    assert not blocked.vectors["over_obstacle"]
+    np.testing.assert_allclose(blocked.poses[0].M, free.poses[0].M)

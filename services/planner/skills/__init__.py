@@ -58,16 +58,25 @@ def key_poses(
     variant: int = 0,
     sweep_direction: np.ndarray | None = None,
     tool_points: np.ndarray | None = None,
+    obstacle_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
     """Key poses for ``task`` (one of ``skills()``); ``tool_points`` (N, 3) world points of the whole tool
-    let sweeping keep it above the table."""
+    let sweeping keep it above the table, and ``obstacle_points`` (M, 3, the other objects) above what lies
+    low in its path."""
     table = skills()
     if task not in table:
         raise InvalidInputError(
             "task", f"no key poses for task {task!r}; planned tasks: {', '.join(sorted(table))}"
         )
     inp = SkillInput(
-        tool_grasp, tool_fn, target_fn, settings or KeyPoseSettings(), variant, sweep_direction, tool_points
+        tool_grasp,
+        tool_fn,
+        target_fn,
+        settings or KeyPoseSettings(),
+        variant,
+        sweep_direction,
+        tool_points,
+        obstacle_points,
     )
     return table[task](inp)
 

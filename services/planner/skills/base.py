@@ -238,8 +238,8 @@ def pick(cands: list[np.ndarray], variant: int) -> tuple[np.ndarray, int]:
 @dataclass
 class SkillInput:
     """What a skill is computed from (world frame, metres): the three regions, the settings, the variant
-    (which ambiguity to resolve how), the sweep direction (unit, horizontal; default +y) and the whole tool's
-    points (N, 3) for table clearance."""
+    (which ambiguity to resolve how), the sweep direction (unit, horizontal; default +y), the whole tool's
+    points (N, 3) for table clearance and the other objects' points (M, 3) to pass over."""
 
     grasp: RegionGeometry
     tool_fn: RegionGeometry
@@ -248,3 +248,4 @@ class SkillInput:
     variant: int = 0
     sweep_direction: np.ndarray | None = None
     tool_points: np.ndarray | None = None
+    obstacle_points: np.ndarray | None = None  # (M, 3) world points of the other objects (sweeping over them)

@@ -20,6 +20,43 @@ from services.planner.skills.base import (
 )
 
 
+def clearance_lift(
+    tool_points: np.ndarray,
+    M: np.ndarray,
+    direction: np.ndarray,
+    distance: float,
+    obstacles: np.ndarray,
+    clearance: float,
+    table_z: float = 0.0,
+    cell: float = 0.005,
+) -> float:
+    """How far (m, ≥ 0) to raise the tool at pose ``M`` (4, 4) so that, moved ``distance`` along the
+    horizontal unit ``direction``, its points (N, 3, world, at rest) pass ``clearance`` above every obstacle
+    point (M, 3, world; points within ``cell`` of the table top are ignored) under them. Obstacle heights are
+    a ``cell`` grid, each cell the highest point within one cell of it."""
+    from scipy.ndimage import maximum_filter
+
+    P = np.asarray(tool_points, dtype=np.float64) @ M[:3, :3].T + M[:3, 3]
+    obs = np.asarray(obstacles, dtype=np.float64)
+    obs = obs[obs[:, 2] > table_z + cell]
+    if not len(obs):
+        return 0.0
+    path = np.linspace(0.0, distance, max(2, int(np.ceil(distance / cell)) + 1))
+    xy = (P[None, :, :2] + path[:, None, None] * np.asarray(direction, dtype=np.float64)[:2]).reshape(-1, 2)
+    lo = xy.min(0) - 2 * cell
+    shape = np.ceil((xy.max(0) + 2 * cell - lo) / cell).astype(int) + 1
+    ij = np.floor((obs[:, :2] - lo) / cell).astype(int)
+    inside = np.all((ij >= 0) & (ij < shape), axis=1)
+    if not inside.any():
+        return 0.0
+    H = np.full(shape, -np.inf)
+    np.maximum.at(H, (ij[inside, 0], ij[inside, 1]), obs[inside, 2])
+    H = maximum_filter(H, size=3, mode="constant", cval=-np.inf)
+    k = np.floor((xy - lo) / cell).astype(int)
+    need = H[k[:, 0], k[:, 1]] + clearance - np.tile(P[:, 2], len(path))
+    return float(max(0.0, need.max()))
+
+
 def sweep_normal(
     target_fn: RegionGeometry, direction: np.ndarray, variant: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -40,6 +77,7 @@ def sweep(
     variant: int = 0,
     grasp: RegionGeometry | None = None,
     tool_points: np.ndarray | None = None,
+    obstacle_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: ``sweep_distance`` along the (horizontal) sweep direction. Default direction: the robot's
@@ -49,12 +87,12 @@ def sweep(
     A variant whose function part would pass over the target (its lowest point in the target's top quarter
     or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
     does not; when none does, the variant is kept as it is."""
-    first = _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points)
+    first = _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points, obstacle_points)
     plan = first
     for k in range(1, 8):
         if plan.vectors["reaches_target"]:
             return plan
-        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points)
+        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points, obstacle_points)
     return plan if plan.vectors["reaches_target"] else first
 
 
@@ -66,6 +104,7 @@ def _sweep_once(
     variant: int,
     grasp: RegionGeometry | None,
     tool_points: np.ndarray | None,
+    obstacle_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
     d = np.asarray(direction, dtype=np.float64) * [1.0, 1.0, 0.0]
     if np.linalg.norm(d) < 1e-9:
@@ -82,10 +121,24 @@ def _sweep_once(
         low = float((tool_points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
         if low < s.table_z + s.table_clearance:
             pre = shift(pre, (s.table_z + s.table_clearance - low) * UP)
-    post = shift(pre, s.sweep_distance * d)
-    low_fn = float((tool_fn.points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
     z0, z1 = float(target_fn.points[:, 2].min()), float(target_fn.points[:, 2].max())
     below = z1 - 0.25 * (z1 - z0)  # the function part must reach the target's lower three quarters
+
+    def reaches(M: np.ndarray) -> bool:
+        return float((tool_fn.points @ M[:3, :3].T + M[:3, 3])[:, 2].min()) <= below
+
+    lifted = False
+    if tool_points is not None and obstacle_points is not None and len(obstacle_points):
+        # Something low lies where the tool comes down and closes in on the target (a knife beside the
+        # sponge): pass over it, if the function part still pushes the target's lower three quarters; else
+        # leave the poses to fail in planning. Beyond the contact the target moves first, so what lies
+        # further along blocks the target too: no lift for it.
+        up = clearance_lift(
+            tool_points, pre, d, s.sweep_offset, obstacle_points, s.table_clearance, s.table_z
+        )
+        if up > 0 and reaches(raised := shift(pre, up * UP)):
+            pre, lifted = raised, True
+    post = shift(pre, s.sweep_distance * d)
     con = {
         "tool_normal": (R @ nA).tolist(),
         "target_normal": ns.tolist(),
@@ -99,11 +152,20 @@ def _sweep_once(
             KeyPose("post-sweep", post, {**con, "moved": s.sweep_distance}),
         ],
         variant,
-        {"target_point": p.tolist(), "reaches_target": bool(low_fn <= below)},
+        {"target_point": p.tolist(), "reaches_target": reaches(pre), "over_obstacle": lifted},
     )
 
 
 @skill("sweep")
 def plan(inp: SkillInput) -> KeyPosePlan:
     d = np.array([0.0, 1.0, 0.0]) if inp.sweep_direction is None else inp.sweep_direction
-    return sweep(inp.tool_fn, inp.target_fn, inp.settings, d, inp.variant, inp.grasp, inp.tool_points)
+    return sweep(
+        inp.tool_fn,
+        inp.target_fn,
+        inp.settings,
+        d,
+        inp.variant,
+        inp.grasp,
+        inp.tool_points,
+        inp.obstacle_points,
+    )

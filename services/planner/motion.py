@@ -63,7 +63,6 @@ class MotionResult:
     finger_opening: float | None = None
     # Pairs the cheap screen (PairScreen) rejected before any motion planning: step, reason, pairs (count).
     screened: list[dict] = field(default_factory=list)
-    pairs: int = 0  # the (grasp, variant) pairs the search could try (pair_order)
 
     def failure_summary(self, n: int = 3) -> str:
         """The last ``n`` planned pairs' failures, then the screen's ``n`` commonest rejections."""
@@ -312,9 +311,7 @@ class PandaPlanner:
 
         def result(ok: bool, *extra) -> MotionResult:
             out = [{"step": st, "reason": r, "pairs": c} for (st, r), c in screened.most_common()]
-            return MotionResult(
-                ok, *extra, failures, time.perf_counter() - t0, screened=out, pairs=len(order)
-            )
+            return MotionResult(ok, *extra, failures, time.perf_counter() - t0, screened=out)
 
         for gi, variant in order[first:]:
             if time.perf_counter() - t0 >= cfg.timeout or attempt >= cfg.max_attempts:

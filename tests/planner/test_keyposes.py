@@ -174,18 +174,25 @@ def test_the_planner_task_list_is_the_skill_registry():
         key_poses("stir", *(None,) * 3)
 
 
+def _broom(region):
+    """A broom lying across the robot's front, sweeping towards +y: its bristles and handle regions, its
+    whole mesh's world vertices (N, 3) and the sweep direction."""
+    from services.simulator.objects import build_object
+    from services.simulator.scene import rot_z, translation
+
+    at, yaw = (0.4, -0.3), np.pi / 2
+    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
+    whole = build_object("broom", 0).vertices @ T[:3, :3].T + T[:3, 3]
+    bristles, handle = (region("broom", part, at=at, yaw=yaw) for part in ("bristles", "handle"))
+    return bristles, handle, whole, np.array([0.0, 1.0, 0.0])
+
+
 def test_a_sweep_variant_that_would_pass_over_the_target_gives_way_to_one_that_pushes_it(region):
     """Raised clear of the table, some spins of a broom carry its bristles over a ball; the skill then takes
     the next variant whose bristles reach the ball's lower three quarters, and keeps the variant when none does."""
     from services.planner.skills.sweep import _sweep_once, sweep
-    from services.simulator.objects import build_object
-    from services.simulator.scene import rot_z, translation
 
-    at, yaw, d = (0.4, -0.3), np.pi / 2, np.array([0.0, 1.0, 0.0])
-    tool = region("broom", "bristles", at=at, yaw=yaw)
-    grasp = region("broom", "handle", at=at, yaw=yaw)
-    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
-    whole = build_object("broom", 0).vertices @ T[:3, :3].T + T[:3, 3]
+    tool, grasp, whole, d = _broom(region)
     ball = region("ball", "ball", at=(0.55, 0.0))
     z0, z1 = ball.points[:, 2].min(), ball.points[:, 2].max()
     limit = z1 - 0.25 * (z1 - z0)  # the ball's lower three quarters
@@ -221,14 +228,8 @@ def test_a_sweep_passes_over_a_low_object_in_its_path_but_not_over_the_target(re
     """A knife lying against the block's near side: the broom's poses rise to pass 5 mm over it while the
     bristles still push the block's lower three quarters; a box as tall as the block is not passed over."""
     from services.planner.skills.sweep import sweep
-    from services.simulator.objects import build_object
-    from services.simulator.scene import rot_z, translation
 
-    at, yaw, d = (0.4, -0.3), np.pi / 2, np.array([0.0, 1.0, 0.0])
-    tool = region("broom", "bristles", at=at, yaw=yaw)
-    grasp = region("broom", "handle", at=at, yaw=yaw)
-    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
-    whole = build_object("broom", 0).vertices @ T[:3, :3].T + T[:3, 3]
+    tool, grasp, whole, d = _broom(region)
     block = region("block", "block", at=(0.55, 0.0))
     free = sweep(tool, block, S, d, 0, grasp, whole)
     y0 = block.points[:, 1].min()

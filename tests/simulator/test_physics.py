@@ -209,6 +209,21 @@ def test_cut_passes_through_with_the_blade_and_fails_beside_or_with_the_handle()
     assert not check.evaluate(w, None).flags["handle_stayed_out"]
 
 
+def test_cut_measures_the_blade_along_its_axis_as_it_enters_not_as_it_lay():
+    """A plan may turn the tool about the vertical between picking it up and cutting: the knife first lies
+    turned 90° (its long axis along y), then cuts as in the passing case (long axis along x). Measured along
+    the axis it lay in, the entered blade would span only its thickness."""
+    w, check, knife, path = _cut_world(0.0)
+    rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    rest = path[0].copy()
+    rest[:3, :3] = rz @ rest[:3, :3]
+    rest[:3, 3] += [0.0, 0.35, 0.0]  # beside the cake, far from it
+    _script(w, check, knife, [rest] * 5 + [path[0]] * 30 + path, "post-cut")
+    assert abs(check.axis[0]) > 0.95  # along x, as it entered
+    r = check.evaluate(w, None)
+    assert r.success and r.measures["width_fraction"] >= 0.5, r
+
+
 def test_cut_holds_the_handle_to_the_target_body_not_its_bounding_box():
     """A round cake's bounding box has empty corners: a knife lowered there, its handle's end 5 mm outside
     the cake's side and 4 cm below its top, touched nothing with its handle (a box test said it entered);

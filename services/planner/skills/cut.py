@@ -17,15 +17,64 @@ from services.planner.skills.base import (
 )
 
 
+def blade_axes(tool_fn: RegionGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(long, middle, thin) orthonormal world axes (3,) of a blade region: ``thin`` is the OBB's shortest
+    edge; in the blade's plane (⟂ ``thin``) ``long`` is the principal axis of the points (PCA), ``middle``
+    completes the frame. The minimum-volume box of a rounded blade (a spatula's round tip, a noisy
+    reconstruction) turns freely in that plane — measured 13–34° off the blade's principal axis on the
+    pipeline's spatula regions, against 0–7° for PCA — and a turned long axis enters the target tip first."""
+    thin = tool_fn.obb.rotation[:, 2]
+    p = tool_fn.points - tool_fn.points.mean(axis=0)
+    p = p - np.outer(p @ thin, thin)
+    long = np.linalg.svd(p, full_matrices=False)[2][0] if len(p) >= 3 else tool_fn.obb.rotation[:, 0]
+    long = long - (long @ thin) * thin
+    n = np.linalg.norm(long)
+    long = long / n if n > 1e-9 else tool_fn.obb.rotation[:, 0]
+    return long, np.cross(thin, long), thin
+
+
 def cutting_vector(tool_fn: RegionGeometry, variant: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(origin, unit direction): from the OBB centre, perpendicular to the shortest edge — along the middle
-    axis (the blade's width). Sign: towards world −z for variant 0 (ties → +x), flipped by variant bit 2."""
-    obb = tool_fn.obb
-    d = obb.rotation[:, 1].copy()
+    axis (the blade's width; ``blade_axes``). Sign: towards world −z for variant 0 (ties → +x), flipped by
+    variant bit 2."""
+    d = blade_axes(tool_fn)[1].copy()
     key = -d[2] if abs(d[2]) > 1e-6 else d[0]
     if key < 0:
         d = -d
-    return obb.center, d * sign(variant, 2)
+    return tool_fn.obb.center, d * sign(variant, 2)
+
+
+def handle_clearance_shift(
+    held: np.ndarray,
+    target: np.ndarray,
+    normal: np.ndarray,
+    u: np.ndarray,
+    top: float,
+    margin: float = 0.01,
+    band: float = 0.01,
+) -> float:
+    """Extra slide (m, >= 0) along the horizontal unit ``u`` (blade → handle) that takes every grasp-region
+    point lower than ``margin`` above the target's ``top`` (along the target normal ``normal``) at least
+    ``margin`` beyond the target's far extent along ``u`` within ``band`` of it across — the handle passes
+    beside the target, not through it. ``held`` (N, 3): the grasp region at the post-cut pose; ``target``
+    (M, 3): the target region; world frame, metres."""
+    low = held[held @ normal < top + margin]
+    if len(low) == 0 or len(target) == 0:
+        return 0.0
+    w = np.cross(normal, u)
+    ct, at = target @ w, target @ u
+    k0 = np.floor(ct.min() / band)
+    kt = (np.floor(ct / band) - k0).astype(int)
+    amax = np.full(kt.max() + 3, -np.inf)  # max extent along u per band across, padded by one band each side
+    np.maximum.at(amax, kt + 1, at)
+    amax = np.maximum(np.maximum(amax[:-2], amax[1:-1]), amax[2:])  # a band and its neighbours
+    kg = (np.floor(low @ w / band) - k0).astype(int)
+    ok = (kg >= 0) & (kg < len(amax))
+    if not ok.any():
+        return 0.0
+    need = amax[kg[ok]] + margin - low[ok] @ u
+    need = need[np.isfinite(need)]
+    return float(max(0.0, need.max())) if len(need) else 0.0
 
 
 def cut(
@@ -54,8 +103,12 @@ def cut(
             u = g_h / np.linalg.norm(g_h)
             rel = target_fn.points - target_fn.centroid
             radius = float(np.linalg.norm(rel - np.outer(rel @ nB, nB), axis=1).max())
-            half = float(np.ptp((tool_fn.points - o) @ tool_fn.obb.rotation[:, 0])) / 2
-            shift = min(max(0.0, radius + 0.04 - float(np.linalg.norm(g_h))), max(0.0, radius + half - 0.02))
+            half = float(np.ptp((tool_fn.points - o) @ blade_axes(tool_fn)[0])) / 2
+            cap = max(0.0, radius + half - 0.02)
+            shift = min(max(0.0, radius + 0.04 - float(np.linalg.norm(g_h))), cap)
+            post0 = motion(R, o, base + shift * u + (top - depth - low) * nB)
+            held = grasp.points @ post0[:3, :3].T + post0[:3, 3]
+            shift = min(shift + handle_clearance_shift(held, target_fn.points, nB, u, top), cap)
             base = base + shift * u
     pre = motion(R, o, base + (top + s.cut_offset - low) * nB)
     post = motion(R, o, base + (top - depth - low) * nB)

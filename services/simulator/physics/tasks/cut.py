@@ -13,7 +13,9 @@ an ellipsoid, a cake a cylinder, and a handle passing over a box corner beside t
 
 Success: the function part went at least ``cut_min_depth`` below the target's top, its entered vertices
 spanned at least ``cut_min_width_fraction`` of the shorter of the target's extent and the blade's along the
-blade's long axis (a short blade cuts a wide cake as far as it reaches), and the grasp part (the handle)
+blade's long axis (a short blade cuts a wide cake as far as it reaches) — the horizontal principal axis of
+the function part, in the target's frame, at the first step it enters the box (not as the tool lay on the
+table: a plan may turn the blade about the vertical before it cuts) — and the grasp part (the handle)
 never entered the target's solid.
 """
 
@@ -120,7 +122,7 @@ class Cut(TaskCheck):
     def on_step(self, world: PhysicsWorld, segment: str) -> None:
         T = np.linalg.inv(self.ctx.target.pose) @ self.ctx.tool.pose  # once per step, for both parts
         p, inside = self._in_target(self.fn_local, T=T)
-        if self.axis is None and len(p) > 2:
+        if self.axis is None and inside.any() and len(p) > 2:  # the blade's long axis as it enters
             c = p[:, :2] - p[:, :2].mean(axis=0)
             self.axis = np.linalg.svd(c, full_matrices=False)[2][0]
             self.blade_length = float(np.ptp(p[:, :2] @ self.axis))

@@ -20,6 +20,11 @@ class KeyPoseSettings(BaseSettings):
     )
     cut_offset: float = Field(0.05, gt=0, description="pre-cut gap between the blade and the target")
     cut_depth: float = Field(0.03, gt=0, description="post-cut penetration of the tool into the target")
+    cut_pitches_deg: tuple[float, ...] = Field(
+        (0.0, 20.0),
+        description="blade pitches tried, handle side up (degrees; later variants): a level spatula blade "
+        "puts the hand at the table",
+    )
     insert_offset: float = Field(0.06, gt=0, description="pre-insert distance between vector origins")
     insert_distance: float = Field(0.10, gt=0, description="post-insert motion along the insertion vector")
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")

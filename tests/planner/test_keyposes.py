@@ -249,3 +249,32 @@ def test_a_sweep_passes_over_a_low_object_in_its_path_but_not_over_the_target(re
     blocked = sweep(tool, block, S, d, 0, grasp, whole, tall)
     assert not blocked.vectors["over_obstacle"]
     np.testing.assert_allclose(blocked.poses[0].M, free.poses[0].M)
+
+
+@pytest.mark.parametrize("seed,yaw", [(0, 0.3), (1, -1.1), (2, 2.0)])
+def test_a_rounded_blade_is_measured_along_its_symmetry_axis(region, seed, yaw):
+    """A spatula's blade is a rounded trapezoid, symmetric about its object x axis: its long axis is that
+    axis (rotated by the yaw), its width the horizontal perpendicular, its thin axis vertical, so a cut
+    brings the blade's length level into the target."""
+    from services.planner.skills.cut import blade_axes
+
+    tool = region("spatula", "blade", seed=seed, yaw=yaw)
+    long, middle, thin = blade_axes(tool)
+    assert min(_angle(long, [np.cos(yaw), np.sin(yaw), 0]), _angle(-long, [np.cos(yaw), np.sin(yaw), 0])) < 2
+    assert abs(middle[2]) < 0.02 and abs(thin[2]) > 0.999
+    assert abs(cutting_vector(tool)[1] @ long) < 1e-9
+
+
+def test_the_handle_is_slid_past_the_far_side_of_the_target():
+    """A box target 10 cm wide and 5 cm tall; a handle 1 cm below its top reaching from its centre 10 cm
+    along +x must move 5 cm (to the far side) + the 1 cm margin; a handle above top + margin, or beside
+    the target across, needs nothing."""
+    from services.planner.skills.cut import handle_clearance_shift
+
+    g = np.stack(np.meshgrid(np.linspace(-0.05, 0.05, 21), np.linspace(-0.05, 0.05, 21), [0.0, 0.05]), -1)
+    target = g.reshape(-1, 3)
+    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    handle = np.stack([np.linspace(0.0, 0.1, 11), np.zeros(11), np.full(11, 0.04)], 1)
+    assert handle_clearance_shift(handle, target, z, x, top=0.05) == pytest.approx(0.06)
+    assert handle_clearance_shift(handle + [0, 0, 0.03], target, z, x, top=0.05) == 0.0
+    assert handle_clearance_shift(handle + [0, 0.1, 0], target, z, x, top=0.05) == 0.0

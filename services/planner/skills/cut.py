@@ -11,10 +11,13 @@ from services.planner.skills.base import (
     KeyPosePlan,
     RegionGeometry,
     SkillInput,
+    about,
     align_with_opposite,
     motion,
     sign,
 )
+
+PITCH_BLOCK = 24  # key-pose variants per blade pitch: the planner's first 24 level, the next 24 pitched
 
 
 def blade_axes(tool_fn: RegionGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,14 +87,21 @@ def cut(
     variant: int = 0,
     grasp: RegionGeometry | None = None,
 ) -> KeyPosePlan:
-    """Pre-cut: cutting vector opposite the target normal (variants 8, 16, … take a whole target's sides),
-    ``cut_offset`` above it; post: ``cut_depth`` in —
+    """Pre-cut: cutting vector opposite the target normal (variants 8, 16, … take a whole target's sides;
+    each block of ``PITCH_BLOCK`` variants takes the next of ``cut_pitches_deg``, turning the blade in its
+    own vertical plane, handle side up — level first), ``cut_offset`` above it; post: ``cut_depth`` in —
     at most 70 % of the function region's extent along the cutting vector, so the blade, not the hand
     behind it, enters the target."""
     o, v = cutting_vector(tool_fn, variant)
     normals = target_fn.approach_normals()  # from above first; a whole object also from its sides
     nB = normals[(variant // 8) % len(normals)]
     R = align_with_opposite(v, nB, variant)
+    pitch = np.radians(s.cut_pitches_deg[(variant // PITCH_BLOCK) % len(s.cut_pitches_deg)])
+    if pitch and grasp is not None:  # raise the handle's side: turn about the level axis across the blade
+        axis = np.cross(nB, R @ blade_axes(tool_fn)[0])
+        if np.linalg.norm(axis) > 1e-6:
+            turns = [about(axis, a) @ R for a in (pitch, -pitch)]
+            R = max(turns, key=lambda Rp: float((Rp @ (grasp.centroid - o)) @ nB))
     top = float((target_fn.points @ nB).max())
     low = float((((tool_fn.points - o) @ R.T) @ nB).min())
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB

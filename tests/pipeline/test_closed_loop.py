@@ -10,8 +10,9 @@ from services.pipeline.graph import next_step
 from services.pipeline.runner import context_for, load_state, run_embedded, run_inline, run_stage
 
 pytestmark = pytest.mark.slow
-# Scene-kit cut scene whose first choice (the knife) the Panda cannot use: found by bench/closed_loop.py.
-SCENE = {"task": "cut", "seed": 3001}
+# Scene-kit cut scene whose first choice (the knife) fails its feasibility check (3001 did until the cut
+# skill improved; 3016 found by searching 3002-3026 with these options).
+SCENE = {"task": "cut", "seed": 3016}
 
 
 def _request(**options) -> dict:

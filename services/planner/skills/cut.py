@@ -64,13 +64,15 @@ def handle_clearance_shift(
     low = held[held @ normal < top + margin]
     if len(low) == 0 or len(target) == 0:
         return 0.0
+    from scipy.ndimage import maximum_filter1d
+
     w = np.cross(normal, u)
     ct, at = target @ w, target @ u
     k0 = np.floor(ct.min() / band)
     kt = (np.floor(ct / band) - k0).astype(int)
-    amax = np.full(kt.max() + 3, -np.inf)  # max extent along u per band across, padded by one band each side
-    np.maximum.at(amax, kt + 1, at)
-    amax = np.maximum(np.maximum(amax[:-2], amax[1:-1]), amax[2:])  # a band and its neighbours
+    amax = np.full(kt.max() + 1, -np.inf)  # the target's far extent along u per band across
+    np.maximum.at(amax, kt, at)
+    amax = maximum_filter1d(amax, size=3, mode="constant", cval=-np.inf)  # a band and its neighbours
     kg = (np.floor(low @ w / band) - k0).astype(int)
     ok = (kg >= 0) & (kg < len(amax))
     if not ok.any():
@@ -96,9 +98,10 @@ def cut(
     normals = target_fn.approach_normals()  # from above first; a whole object also from its sides
     nB = normals[(variant // 8) % len(normals)]
     R = align_with_opposite(v, nB, variant)
+    long = blade_axes(tool_fn)[0]
     pitch = np.radians(s.cut_pitches_deg[(variant // PITCH_BLOCK) % len(s.cut_pitches_deg)])
     if pitch and grasp is not None:  # raise the handle's side: turn about the level axis across the blade
-        axis = np.cross(nB, R @ blade_axes(tool_fn)[0])
+        axis = np.cross(nB, R @ long)
         if np.linalg.norm(axis) > 1e-6:
             turns = [about(axis, a) @ R for a in (pitch, -pitch)]
             R = max(turns, key=lambda Rp: float((Rp @ (grasp.centroid - o)) @ nB))
@@ -113,7 +116,7 @@ def cut(
             u = g_h / np.linalg.norm(g_h)
             rel = target_fn.points - target_fn.centroid
             radius = float(np.linalg.norm(rel - np.outer(rel @ nB, nB), axis=1).max())
-            half = float(np.ptp((tool_fn.points - o) @ blade_axes(tool_fn)[0])) / 2
+            half = float(np.ptp((tool_fn.points - o) @ long)) / 2
             cap = max(0.0, radius + half - 0.02)
             shift = min(max(0.0, radius + 0.04 - float(np.linalg.norm(g_h))), cap)
             post0 = motion(R, o, base + shift * u + (top - depth - low) * nB)

@@ -155,9 +155,10 @@ def test_the_closed_loop_through_workers(service_env, workers):
     workers.start("reconstructor,grounder,planner", "b")
     workers.wait_ready(QUEUES)
     client = gateway_for(service_env)
-    # Every fused point kept (region_voxel 0): the regions bench/closed_loop.py found the knife failing on.
+    # Every fused point kept (region_voxel 0): cut seed 3016, whose knife fails its feasibility check (as in
+    # tests/pipeline/test_closed_loop.py).
     opts = {"reconstructor": "oracle", "attempts": 3, "region_voxel": 0.0}
-    body = {"scene": {"task": "cut", "seed": 3001}, "options": opts}
+    body = {"scene": {"task": "cut", "seed": 3016}, "options": opts}
     r = client.post("/v1/jobs", json=body)
     job = _wait(client, r.json()["id"], 300)
     assert job["status"] == "succeeded", job["error"]

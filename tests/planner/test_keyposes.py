@@ -3,7 +3,7 @@ import pytest
 
 from services.common.errors import InvalidInputError
 from services.planner.config import KeyPoseSettings
-from services.planner.skills import key_poses
+from services.planner.skills import RegionGeometry, key_poses
 from services.planner.skills.cut import cutting_vector
 from services.planner.skills.lift import insertion_vector, socket_vector
 
@@ -278,3 +278,30 @@ def test_the_handle_is_slid_past_the_far_side_of_the_target():
     assert handle_clearance_shift(handle, target, z, x, top=0.05) == pytest.approx(0.06)
     assert handle_clearance_shift(handle + [0, 0, 0.03], target, z, x, top=0.05) == 0.0
     assert handle_clearance_shift(handle + [0, 0.1, 0], target, z, x, top=0.05) == 0.0
+
+
+@pytest.mark.parametrize(("seed", "yaw"), [(0, 0.3), (1, 0.3), (1, 1.7), (3, 1.7)])
+def test_pour_turns_a_mug_mouth_down_even_from_a_smeared_rim(region, seed, yaw):
+    """A reconstructed rim is a band that bleeds 2 cm down the wall; its spout arc's shortest OBB axis may then
+    lie horizontal (measured on pipeline regions: 45–90° off). The pour direction runs from the tool's centroid
+    to the spout, so the mug still keeps its content at pre-pour and turns its mouth below horizontal,
+    towards the target, at post-pour."""
+    at = (0.4, 0.3)
+    rim = region("mug", "rim", seed, at=at, yaw=yaw)
+    handle = region("mug", "handle", seed, at=at, yaw=yaw)
+    belly = region("mug", "belly", seed, at=at, yaw=yaw)
+    target = region("bowl", "rim", at=(0.6, -0.1))
+    rng = np.random.default_rng(seed)
+    p = rim.points.copy()
+    p[:, 2] -= rng.uniform(0.0, 0.02, len(p))
+    p += rng.normal(0.0, 0.002, p.shape)
+    smeared = RegionGeometry.from_points(p, rim.normals)
+    whole = np.concatenate([handle.points, belly.points, rim.points])
+    for tool_fn in (rim, smeared):
+        plan = key_poses("pour", handle, tool_fn, target, S, 0, None, whole)
+        pre, post = (k.M[:3, :3] @ np.array([0.0, 0.0, 1.0]) for k in plan.poses)  # the mug's axis
+        assert pre[2] > 0.2, pre  # the mouth still faces up: nothing spills on the way
+        assert post[2] < -0.3, post  # the mouth faces below horizontal: the content falls out
+        centre = np.array(plan.vectors["rim"]["centre"][:2])
+        mouth = plan.poses[1].M[:3, :3] @ rim.centroid + plan.poses[1].M[:3, 3]
+        assert post[:2] @ (centre - mouth[:2]) > 0  # ... towards the target

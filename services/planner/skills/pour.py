@@ -1,4 +1,11 @@
-"""Pour (paper appendix): hold the spout above the target's rim and tilt."""
+"""Pour (paper appendix): hold the spout above the target's rim and tilt.
+
+One departure from the appendix: the pour direction is not the spout's shortest OBB axis but the direction
+from the whole tool's centroid to the spout's centroid. On reconstructed regions the spout's OBB axes were
+45–90° off on 8 of 15 pipeline pour scenes (a rim band smeared down the wall, a spout extruded to the table),
+tipping mugs sideways instead of over; centroids are robust to that noise, and for an upright vessel the
+direction still points out of its opening (a mug's: up and away from the handle).
+"""
 
 from __future__ import annotations
 
@@ -31,14 +38,35 @@ def pour_region(tool_fn: RegionGeometry, grasp: RegionGeometry, fraction: float)
     return RegionGeometry.from_points(tool_fn.points[keep], tool_fn.normals[keep])
 
 
+def pour_direction(
+    spout: RegionGeometry,
+    grasp: RegionGeometry,
+    tool_fn: RegionGeometry,
+    tool_points: np.ndarray | None = None,
+) -> np.ndarray:
+    """Unit (3,) world direction in which the spout opens: from the whole tool's centroid (``tool_points``, or
+    the grasp and function regions together) to the spout's centroid."""
+    body = (
+        np.asarray(tool_points, dtype=np.float64)
+        if tool_points is not None and len(tool_points)
+        else np.concatenate([grasp.points, tool_fn.points])
+    )
+    d = spout.centroid - body.mean(axis=0)
+    if np.linalg.norm(d) < 1e-6:
+        d = spout.obb.rotation[:, 2] * (1.0 if spout.obb.rotation[2, 2] >= 0 else -1.0)
+    return d / np.linalg.norm(d)
+
+
 def pour(
     tool_fn: RegionGeometry,
     grasp: RegionGeometry,
     target_fn: RegionGeometry,
     s: KeyPoseSettings,
     variant: int = 0,
+    tool_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
-    """Receiving rim circle on the target; pour point on the spout, biased away from the grasp. Pre-pour: pour
+    """Receiving rim circle on the target; pour point on the spout, biased away from the grasp; pour direction
+    from :func:`pour_direction` (``tool_points``: the whole tool, (N, 3) world). Pre-pour: pour
     point ``pour_height`` above the rim at ``pour_lateral`` × radius from its centre (on the side towards the
     tool), pour direction tilted ``pre_pour_tilt_deg`` below horizontal towards the rim centre; post-pour:
     same point, tilted ``post_pour_tilt_deg``."""
@@ -47,9 +75,7 @@ def pour(
     centre = np.array([*(lo + hi) / 2, rim_top])
     radius = float((hi - lo).max()) / 2
     spout = pour_region(tool_fn, grasp, s.pour_tip_fraction)
-    out_dir = spout.obb.rotation[:, 2]
-    if (spout.obb.center - grasp.centroid) @ out_dir < 0:  # outward = away from the grasp side
-        out_dir = -out_dir
+    out_dir = pour_direction(spout, grasp, tool_fn, tool_points)
     far = np.argsort(-np.linalg.norm(spout.points - grasp.centroid, axis=1), kind="stable")
     pour_pt = spout.points[far[min(variant, len(far) - 1)]]
     # Approach side: from the tool's current side of the target, horizontally.
@@ -104,4 +130,4 @@ def pour(
 
 @skill("pour")
 def plan(inp: SkillInput) -> KeyPosePlan:
-    return pour(inp.tool_fn, inp.grasp, inp.target_fn, inp.settings, inp.variant)
+    return pour(inp.tool_fn, inp.grasp, inp.target_fn, inp.settings, inp.variant, inp.tool_points)

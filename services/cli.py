@@ -118,6 +118,7 @@ def worker(
     """Run a Celery worker for some queues: loads their models first, then heartbeats per queue."""
     from celery import signals
 
+    from services.common.memory import trim_heap
     from services.common.settings import get_settings
     from services.pipeline.celery_exec import Heartbeat, worker_app
     from services.pipeline.graph import QUEUES
@@ -145,6 +146,10 @@ def worker(
     @signals.worker_shutdown.connect(weak=False)
     def _down(**_: object) -> None:
         beat.stop()
+
+    @signals.task_postrun.connect(weak=False)
+    def _trim(**_: object) -> None:  # a task's freed heap goes back to the OS (services.common.memory)
+        trim_heap()
 
     node = name or f"grow2-{'-'.join(qs)}@%h"
     celery.worker_main(

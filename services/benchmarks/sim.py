@@ -53,6 +53,7 @@ from services.common.episodes import (
 )
 from services.common.episodes import plan_failure_stage as _failure_stage
 from services.common.errors import InvalidInputError
+from services.common.memory import trim_heap
 from services.common.vocab import PLANNED_TASKS
 from services.evaluation.report import bar_chart, write_json, write_text
 from services.simulator.config import PhysicsSettings
@@ -461,6 +462,7 @@ def run(out: Path, cfg: SimBenchSettings, progress: Callable[[str], None] | None
                     }
                     with episodes.open("a") as f:
                         f.write(json.dumps(rec) + "\n")
+                    trim_heap()  # the episode's scene, worlds and clouds are freed: give the pages back
                     ran += 1
                     if ran == 10:
                         rss10 = rss_mb()

@@ -283,9 +283,9 @@ def test_the_handle_is_slid_past_the_far_side_of_the_target():
 @pytest.mark.parametrize(("seed", "yaw"), [(0, 0.3), (1, 0.3), (1, 1.7), (3, 1.7)])
 def test_pour_turns_a_mug_mouth_down_even_from_a_smeared_rim(region, seed, yaw):
     """A reconstructed rim is a band that bleeds 2 cm down the wall; its spout arc's shortest OBB axis may then
-    lie horizontal (measured on pipeline regions: 45–90° off). The pour direction runs from the tool's centroid
-    to the spout, so the mug still keeps its content at pre-pour and turns its mouth below horizontal,
-    towards the target, at post-pour."""
+    lie horizontal (measured on pipeline regions: 45–93° off on 10 of 15). The pour direction runs from the
+    tool's centroid to the spout, so the mug still keeps its content at pre-pour and turns its mouth below
+    horizontal, towards the target, at post-pour."""
     at = (0.4, 0.3)
     rim = region("mug", "rim", seed, at=at, yaw=yaw)
     handle = region("mug", "handle", seed, at=at, yaw=yaw)

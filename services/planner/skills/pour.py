@@ -2,7 +2,7 @@
 
 One departure from the appendix: the pour direction is not the spout's shortest OBB axis but the direction
 from the whole tool's centroid to the spout's centroid. On reconstructed regions the spout's OBB axes were
-45–90° off on 8 of 15 pipeline pour scenes (a rim band smeared down the wall, a spout extruded to the table),
+45–93° off on 10 of 15 pipeline pour scenes (a rim band smeared down the wall, a spout extruded to the table),
 tipping mugs sideways instead of over; centroids are robust to that noise, and for an upright vessel the
 direction still points out of its opening (a mug's: up and away from the handle).
 """

@@ -20,7 +20,9 @@ which the planner uses when it resamples.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -39,7 +41,7 @@ class RegionGeometry:
     points: np.ndarray
     normals: np.ndarray
     obb: OBB
-    _pieces: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_region(cls, region) -> RegionGeometry:
@@ -125,10 +127,13 @@ class RegionGeometry:
         ``min_share`` of the points are dropped — nearest to the robot base (the world origin, horizontally)
         first; ``[self]`` when it is one piece (a pot's two handles are two pieces, a mug's one). Computed
         once per region and arguments (every key-pose variant of a plan asks again)."""
-        key = (gap, min_share)
-        if key not in self._pieces:
-            self._pieces[key] = self._split(gap, min_share)
-        return self._pieces[key]
+        return self.memo(("pieces", gap, min_share), lambda: self._split(gap, min_share))
+
+    def memo(self, key: tuple, make: Callable[[], Any]) -> Any:
+        """``make()`` computed once per region and ``key`` — for what every key-pose variant asks again."""
+        if key not in self._memo:
+            self._memo[key] = make()
+        return self._memo[key]
 
     def _split(self, gap: float, min_share: float) -> list[RegionGeometry]:
         from scipy.sparse import coo_matrix

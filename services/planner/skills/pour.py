@@ -28,7 +28,13 @@ from services.planner.skills.base import (
 
 def pour_region(tool_fn: RegionGeometry, grasp: RegionGeometry, fraction: float) -> RegionGeometry:
     """The spout / end-cap: the ``fraction`` of function-region points farthest from the grasp region,
-    along the grasp → function direction."""
+    along the grasp → function direction. Computed once per region, grasp and fraction (every key-pose
+    variant asks again)."""
+    key = ("spout", fraction, *np.round(grasp.centroid, 9))
+    return tool_fn.memo(key, lambda: _spout(tool_fn, grasp, fraction))
+
+
+def _spout(tool_fn: RegionGeometry, grasp: RegionGeometry, fraction: float) -> RegionGeometry:
     axis = tool_fn.centroid - grasp.centroid
     if np.linalg.norm(axis) < 1e-9:
         axis = tool_fn.obb.rotation[:, 0]

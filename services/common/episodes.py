@@ -37,7 +37,7 @@ FAILURE_STAGES = (
 # Built by ``grow2 bench sim-scenes`` (package data, so a service image has it).
 # v2: built with frictionless arm joints (PhysicsSettings.joint_friction); v3: v2 rechecked and topped up
 # under the planner that keeps contact motions on their straight path (v2 admitted plans that strayed).
-SCENE_SET_VERSION = 3
+SCENE_SET_VERSION = 4
 SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 
 

@@ -103,8 +103,8 @@ class FeasibilitySettings(BaseSettings):
         ge=0,
         le=1,
         description="share of a pouring part's surface that faces its own inside. Off by default: meshes "
-        "reconstructed from outside (SAM 3D; the scene kit's own bottle and kettle) have no inner walls, so "
-        "a closed container measures 1 %–11 % and a hook 49 %; set it where meshes have inner surfaces",
+        "reconstructed from outside (SAM 3D, the embedded reconstructor) have no inner walls, so a "
+        "container measured 1 %–11 % and a hook 49 %; set it where meshes have inner surfaces",
     )
     reach_pairs: int = Field(
         40, ge=1, description="(grasp, key-pose variant) pairs tried for reach (the planner's 40 attempts)"

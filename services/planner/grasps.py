@@ -7,8 +7,11 @@ between the fingertip pads) is 0.105 m along z. Grasps are returned as ranked ``
 ``panda_hand`` (what mplib plans for), with the opening width.
 
 Sampling: points of the grasp region with their outward normals n₁; a ray from each into the tool
-(along −n₁) finds the opposite surface point p₂ (normal n₂); the pair is antipodal when both normals lie
-within the friction cone of the contact line and the width fits. Approach directions are sampled about
+(along −n₁) finds the opposite surface point p₂ (normal n₂) where it leaves the tool — and, when it
+crosses a cavity (a walled bottle: one wall, its inside, the far wall), also where it leaves the far
+wall, so a walled vessel is held across its outside, not only pinched across one wall (those pairs come
+after all the others). A pair is antipodal when both normals lie within the friction cone of the contact
+line and the width fits. Approach directions are sampled about
 the contact line; each candidate is checked for collisions of the hand and open fingers with the tool and
 the rest of the scene (FCL), and scored by antipodality, approach from above and closeness to the region
 centre.
@@ -236,29 +239,14 @@ class AntipodalSampler:
         region_width = float(
             np.ptp(points @ np.linalg.svd(points - points.mean(0), full_matrices=False)[2][2])
         )
-        candidates = []
+        candidates, across = [], []  # across one wall or solid part; across a cavity (after them all)
         for d in dirs:
-            rays = np.concatenate([p1 + 1e-4 * d, d], axis=1).astype(np.float32)
-            hit = scene.cast_rays(o3d.core.Tensor(rays))
-            t = hit["t_hit"].numpy()
-            fid = hit["primitive_ids"].numpy()
-            ok = np.isfinite(t)
-            sn2 = np.zeros_like(p1)
-            sn2[ok] = smooth(fid[ok], hit["primitive_uvs"].numpy()[ok])
-            for i in np.flatnonzero(ok):
-                w = float(t[i] + 1e-4)
-                if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
-                    continue
-                axis = d[i]  # from p1 into the object, towards p2
-                n2 = fn[fid[i]]
-                a1, a2 = float(n1[i] @ -axis), float(n2 @ axis)
-                fallback = a1 < cos_f or a2 < cos_f
-                if fallback:
-                    a1, a2 = float(sn1[i] @ -axis), float(sn2[i] @ axis)
-                    if a1 < cos_f or a2 < cos_f:
-                        continue
-                candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2), fallback))
-        if not candidates:
+            for out, (t, fid, uv) in zip((candidates, across), self._exits(scene, p1, d), strict=True):
+                ok = np.isfinite(t)
+                sn2 = np.zeros_like(p1)
+                sn2[ok] = smooth(fid[ok], uv[ok])
+                self._pairs(out, p1, n1, sn1, sn2, d, t, fid, ok, fn, cos_f)
+        if not candidates and not across:
             raise InvalidInputError(
                 "grasp_region",
                 f"no antipodal pair fits the gripper (max opening {MAX_OPENING} m; region thickness "
@@ -269,7 +257,7 @@ class AntipodalSampler:
         scale = max(float(np.linalg.norm(points.max(0) - points.min(0))), 1e-3)
         # The facet pairs keep the order they always had; the fallback pairs come after them.
         primary = [c for c in candidates if not c[4]]
-        candidates = primary + [c for c in candidates if c[4]]
+        candidates = primary + [c for c in candidates if c[4]] + across
         order = np.concatenate(
             [rng.permutation(len(primary)), np.arange(len(primary), len(candidates))]
         ).astype(int)
@@ -283,6 +271,45 @@ class AntipodalSampler:
             near = self._near_cloud(np.asarray(cloud, dtype=np.float64), grasps)
             grasps = [grasps[i] for i in np.argsort(near, kind="stable")]  # clear first, order kept
         return grasps[: cfg.max_candidates]
+
+    @staticmethod
+    def _exits(scene, p1: np.ndarray, d: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Where rays from ``p1`` (n, 3) along ``d`` (n, 3) leave the tool: (t (n,) metres, inf for none; face
+        ids (n,); barycentric uvs (n, 2)), first for the first exit (across a solid part, or across one wall
+        of a hollow one), then for the far wall's outer face when the ray crosses a cavity: a hand closes on
+        a bottle's outside, not on one of its walls."""
+
+        def cast(origins: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            hit = scene.cast_rays(o3d.core.Tensor(np.concatenate([origins, d], axis=1).astype(np.float32)))
+            return hit["t_hit"].numpy(), hit["primitive_ids"].numpy(), hit["primitive_uvs"].numpy()
+
+        t1, f1, uv1 = cast(p1 + 1e-4 * d)
+        out = [(t1 + 1e-4, f1, uv1)]
+        start = p1 + (np.where(np.isfinite(t1), t1, 0.0) + 2e-4)[:, None] * d
+        t2, _, _ = cast(start)  # into the far wall
+        start2 = start + (np.where(np.isfinite(t2), t2, 0.0) + 1e-4)[:, None] * d
+        t3, f3, uv3 = cast(start2)  # out of it
+        t = t1 + t2 + t3 + 3e-4
+        out.append((np.where(np.isfinite(t), t, np.inf), f3, uv3))
+        return out
+
+    def _pairs(self, candidates, p1, n1, sn1, sn2, d, t, fid, ok, fn, cos_f) -> None:
+        """Append the antipodal pairs (p₁, p₂, width, antipodality, needs the smooth normals) of rays that
+        leave the tool at ``t`` (see :meth:`_exits`) to ``candidates``."""
+        cfg = self.cfg
+        for i in np.flatnonzero(ok):
+            w = float(t[i])
+            if not (cfg.min_width <= w <= MAX_OPENING - 2 * cfg.clearance):
+                continue
+            axis = d[i]  # from p1 into the object, towards p2
+            n2 = fn[fid[i]]
+            a1, a2 = float(n1[i] @ -axis), float(n2 @ axis)
+            fallback = a1 < cos_f or a2 < cos_f
+            if fallback:
+                a1, a2 = float(sn1[i] @ -axis), float(sn2[i] @ axis)
+                if a1 < cos_f or a2 < cos_f:
+                    continue
+            candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2), fallback))
 
     def _near_cloud(self, cloud: np.ndarray, grasps: list[Grasp]) -> list[bool]:
         """Per grasp: does a cloud point lie within ``cloud_clearance`` of the hand or the open fingers?"""

@@ -95,3 +95,16 @@ def test_grasps_near_another_objects_observed_points_are_ranked_after_the_clear_
     clear, near = np.flatnonzero(c > 0.02), np.flatnonzero(c < 0.01)
     assert len(clear) and len(near)  # the sheet blocks some grasps and not others
     assert clear.max() < near.min()  # every clear grasp is offered before any blocked one
+
+
+def test_a_walled_bottle_is_held_across_its_outside_not_pinched_across_one_wall():
+    m, tm = _placed("bottle", 1)
+    pts, nrm = _part_points(m, tm, "label")
+    outer = pts[np.linalg.norm(pts[:, :2] - [0.5, 0.0], axis=1) > 0.5 * np.ptp(pts[:, 0]) - 0.0015]
+    grasps = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
+    assert grasps
+    # The body is 2R wide (R: the label's outer radius); every grasp closes across it, none across a 2 mm wall.
+    R = np.linalg.norm(outer[:, :2] - [0.5, 0.0], axis=1).max()
+    for g in grasps:
+        assert abs(g.width - 2 * R) < 0.004, (g.width, 2 * R)
+        assert (np.linalg.norm(g.contacts[:, :2] - [0.5, 0.0], axis=1) > R - 0.001).all()

@@ -70,3 +70,32 @@ def test_task_table_is_consistent_with_the_library():
     assert TASKS["cut"].tools["plate"].function_part == "rim"
     assert "book" in TASKS["pound"].tools
     assert "ruler" in TASKS["sweep"].tools
+
+
+def test_a_hollow_profile_has_walls_of_its_thickness_and_an_open_mouth():
+    import itertools
+
+    import trimesh
+
+    from services.simulator.objects.library import hollow_profile
+
+    outer = [(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.015, 0.13), (0.012, 0.16)]
+    prof, labels = hollow_profile(outer, ["a", "a", "b", "b"], 0.002, lip="c")
+    assert labels == ["a", "a", "b", "b", "c", "b", "b", "a", "a"]
+    assert prof[0] == (0.0, 0.0) and prof[-1] == (0.0, 0.002) and prof[5] == (0.010, 0.16)
+    from shapely.geometry import LineString, Point, Polygon
+
+    wall = Polygon(prof)
+    assert wall.is_valid
+    # Every point of the outer profile is 2 mm from the inner one (the wall's thickness), bar the lip.
+    inner = LineString(prof[5:])
+    for a, b in itertools.pairwise(outer):
+        for u in np.linspace(0.1, 0.9, 5):
+            p = Point((1 - u) * a[0] + u * b[0], (1 - u) * a[1] + u * b[1])
+            assert abs(p.distance(inner) - 0.002) < 2e-4, (a, b, u)
+    # The bottle built on it is open: a vertical ray down its axis reaches the inside floor.
+    m = build_object("bottle", 3)
+    tm = trimesh.Trimesh(m.vertices, m.faces, process=False)
+    c = (m.vertices[:, :2].min(0) + m.vertices[:, :2].max(0)) / 2
+    loc, _, _ = tm.ray.intersects_location([[*c, 1.0]], [[0.0, 0.0, -1.0]])
+    assert abs(loc[:, 2].max() - 0.002) < 1e-6  # the first thing hit is the floor, 2 mm up

@@ -377,5 +377,75 @@ def test_pour_fills_the_target_and_fails_beside_it():
     assert not r.success and r.measures["inside"] == 0
 
 
+def test_content_goes_only_into_real_cavities():
+    """Cavity points lie inside a vessel's walls (a mug, an open bottle), never beside or under a closed solid
+    (the scene kit's kettle: its content could leave only by the spout, which spheres do not pass)."""
+    from services.simulator.physics.tasks.pour import cavity_points
+
+    r = TaskThresholds().pour_sphere_radius
+    assert len(cavity_points(build_object("kettle", 0), r, 20)) == 0
+    assert len(cavity_points(build_object("teapot", 0), r, 20)) == 0
+    for name, wall in (("mug", 0.004), ("bottle", 0.002)):
+        m = build_object(name, 1)
+        p = cavity_points(m, r, 20)
+        assert len(p) == 20, name
+        c = (m.vertices[:, :2].min(0) + m.vertices[:, :2].max(0)) / 2
+        if name == "mug":  # the handle shifts the box: the belly's axis is the rim's centre
+            rim = m.vertices[np.unique(m.faces[m.face_part == m.part_names.index("rim")])]
+            c = rim[:, :2].mean(axis=0)
+        body = m.vertices[
+            np.unique(m.faces[m.face_part == m.part_names.index("belly" if name == "mug" else "label")])
+        ]
+        R = np.linalg.norm(body[:, :2] - c, axis=1).max()
+        assert (np.linalg.norm(p[:, :2] - c, axis=1) <= R - wall - r).all(), name
+        assert (p[:, 2] >= wall + r).all(), name  # on or above the inside floor
+
+
+def test_an_open_bottles_neck_stays_open_and_it_pours():
+    """The collision pieces keep the bottle's neck a bore (a 90° patch's hull would narrow it by 30 %), and
+    an upturned bottle over a bowl empties into it."""
+    import trimesh
+
+    m = build_object("bottle", 2)
+    hulls = [trimesh.convex.convex_hull(p.vertices) for p in convex_pieces(m)]
+    H = m.extents[2]
+    tm = trimesh.Trimesh(m.vertices, m.faces, process=False)
+    c = (m.vertices[:, :2].min(0) + m.vertices[:, :2].max(0)) / 2
+    z = 0.87 * H
+    loc, _, _ = tm.ray.intersects_location([[*c, z]], [[1.0, 0.0, 0.0]])
+    rin = float(np.linalg.norm(loc[:, :2] - c, axis=1).min())
+    g = np.stack(np.meshgrid(np.linspace(-rin, rin, 31), np.linspace(-rin, rin, 31)), -1).reshape(-1, 2)
+    g = g[np.linalg.norm(g, axis=1) < rin]
+    disc = np.column_stack([g + c, np.full(len(g), z)])
+    covered = np.zeros(len(disc), bool)
+    for h in hulls:
+        covered |= h.contains(disc)
+    assert covered.mean() < 0.12, f"{covered.mean():.0%} of the neck's bore is inside collision pieces"
+
+    w = PhysicsWorld()
+    bowl = _body(w, "bowl", T=_at(0.5, 0.0))
+    rim = bowl.world_points()[:, 2].max()
+    mouth = np.array([*c, m.vertices[:, 2].max()])
+    p_mouth = np.array([0.5, 0.0, rim + 0.25])
+    bottle = _body(w, "bottle", seed=2, T=_at(*(p_mouth - mouth)))
+    check = get_task_check("pour")
+    check.setup(w, _ctx(bottle, bowl, "neck", "label", "rim"))
+    assert len(check.local) == 20
+    path = []
+    for deg in np.linspace(0, 170, 60):  # turn the bottle about its mouth until it is nearly upside down
+        a = np.radians(deg)
+        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = p_mouth - R @ mouth
+        path.append(T)
+    w.step()
+    check.on_step(w, "post-pour")
+    _script(w, check, bottle, path + [path[-1]] * 60, "post-pour", steps_each=8)
+    w.settle(1.0)
+    r = check.evaluate(w, None)
+    assert r.success, r
+
+
 def test_thresholds_are_printed_with_results():
     assert TaskThresholds().to_dict()["sweep_max_error"] == 0.05

@@ -18,6 +18,7 @@ from services.simulator.objects.library import (
     _u,
     _vessel,
     category,
+    hollow_profile,
     lathe,
 )
 from services.simulator.shapes import (
@@ -255,7 +256,7 @@ def _teapot(b: Builder, rng: np.random.Generator) -> None:
 @category(
     "bottle",
     [
-        PartSpec("cap", PLASTIC),
+        PartSpec("cap", PLASTIC, hollow=True),
         PartSpec("neck", GLASS + PLASTIC, hollow=True, graspable=True),
         PartSpec("label", PAPER + BRIGHT, graspable=True),
     ],
@@ -263,15 +264,20 @@ def _teapot(b: Builder, rng: np.random.Generator) -> None:
     1000,
 )
 def _bottle(b: Builder, rng: np.random.Generator) -> None:
-    R, H = _u(rng, 0.028, 0.038), _u(rng, 0.19, 0.26)
-    lathe(b, [(0.0, 0.0), (R, 0.0), (R, 0.6 * H)], ["label"] * 2, 32)
-    lathe(
-        b,
-        [(R, 0.6 * H), (0.8 * R, 0.72 * H), (0.4 * R, 0.82 * H), (0.4 * R, 0.93 * H), (0.0, 0.93 * H)],
-        ["neck"] * 4,
-        32,
-    )
-    b.add("cap", cylinder(0.44 * R, 0.07 * H, "z", (0, 0, 0.93 * H + 0.035 * H - 0.001), sections=20))
+    """An open bottle: 2 mm walls, the neck open at the top; the cap part is its open pour cap (a collar)."""
+    R, H, t = _u(rng, 0.028, 0.038), _u(rng, 0.19, 0.26), 0.002
+    outer = [
+        (0.0, 0.0),
+        (R, 0.0),
+        (R, 0.6 * H),
+        (0.8 * R, 0.72 * H),
+        (0.4 * R, 0.82 * H),
+        (0.4 * R, 0.93 * H),
+    ]
+    prof, labels = hollow_profile(outer, ["label"] * 2 + ["neck"] * 3, t)
+    lathe(b, prof, labels, 32)
+    r0, r1, z = 0.4 * R - t, 0.44 * R, 0.93 * H
+    lathe(b, [(r0, z), (r1, z), (r1, z + 0.012), (r0, z + 0.012), (r0, z)], ["cap"] * 4, 20)
 
 
 @category(

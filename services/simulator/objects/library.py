@@ -214,3 +214,32 @@ def _vessel(
     rz = rb + (rt - rb) * (1 - rim_band)
     prof = [(0.0, 0.0), (rb, 0.0), (rz, zb), (rt, H), (rt - t, H), (rz - t, zb), (rb - t, t), (0.0, t)]
     return prof, ["belly", "belly", "rim", "rim", "rim", "belly", "belly"]
+
+
+def hollow_profile(
+    outer: Sequence[Sequence[float]], labels: Sequence[str], t: float, lip: str | None = None
+) -> tuple[list[tuple[float, float]], list[str]]:
+    """A walled, open-mouthed vessel from its outer (radius, z) profile, metres.
+
+    ``outer`` runs from the bottom centre (0, z0) out and up to the mouth's edge (r_m, z_m), with r_m > t;
+    the wall is ``t`` thick: the inner surface is the outer one moved ``t`` along its inward normals (each
+    vertex along the mean of its two segments' normals), run back down to the axis at z0 + t. Segment
+    labels mirror the outer ones; the lip (the mouth's top face) is labelled ``lip`` (default: the last
+    outer label). Returns the closed profile and its labels, for :func:`lathe`.
+    """
+    P = np.asarray(outer, dtype=np.float64)
+    if len(P) < 3 or P[0, 0] != 0.0 or P[-1, 0] <= t:
+        raise ValueError("the outer profile runs from the axis to a mouth wider than the wall")
+    d = np.diff(P, axis=0)
+    n = np.stack([d[:, 1], -d[:, 0]], axis=1) / np.linalg.norm(d, axis=1, keepdims=True)  # outward
+    vn = np.concatenate([n[:1], n[:-1] + n[1:], n[-1:]])
+    vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+    # a vertex's offset along the mean normal reaches the wall's thickness on both of its segments
+    cos = np.ones(len(P))
+    cos[1:-1] = np.maximum(np.einsum("ij,ij->i", vn[1:-1], n[:-1]), 0.3)
+    inner = P - vn * (t / cos)[:, None]
+    inner[-1] = (P[-1, 0] - t, P[-1, 1])  # the lip is flat: the mouth's inner edge at the mouth's height
+    inner[0] = (0.0, P[0, 1] + t)
+    prof = [tuple(map(float, q)) for q in P] + [tuple(map(float, q)) for q in inner[::-1]]
+    labs = list(labels) + [lip or labels[-1]] + list(labels[::-1])
+    return prof, labs

@@ -6,8 +6,10 @@ cylinder, a solid of revolution of a convex profile, an ellipsoid) — or within
 becomes one convex piece, its hull. The rest (thin walls of vessels, tubes, tori, open bands) are pooled per
 object and cut into compact surface patches by k-means on face centroids (cells of about ``cell`` metres),
 each patch's hull a piece; a patch of a thin wall spans both of its sides, so a cup's pieces stay a hollow
-cup. A patch too flat for a hull is thickened by ``min_thickness``. Deterministic (seeded k-means), cached
-per mesh. A mesh that ends up with no piece is an error, never a massless body.
+cup. On the parts the object library marks hollow (where content must pass), a patch whose hull would
+reach into open space (one wrapped round a narrow neck: its chord narrows the bore) is split in two until
+it does not. A patch too flat for a hull is thickened by ``min_thickness``. Deterministic (seeded k-means),
+cached per mesh. A mesh that ends up with no piece is an error, never a massless body.
 """
 
 from __future__ import annotations
@@ -71,6 +73,62 @@ def convex_pieces(
     return list(_CACHE[key])
 
 
+def _hollow_parts(mesh: PartMesh) -> set[int]:
+    """Indices of the mesh's parts its category marks hollow (a vessel's belly, a bottle's neck); none for a
+    mesh of no known category."""
+    from services.simulator.objects import CATEGORIES
+
+    cat = CATEGORIES.get(mesh.category)
+    if cat is None:
+        return set()
+    names = {p.name for p in cat.parts if p.hollow}
+    return {i for i, n in enumerate(mesh.part_names) if n in names}
+
+
+def _bridges(faces: np.ndarray, tri: np.ndarray, pool: trimesh.Trimesh, gap: float) -> bool:
+    """Does the hull of these faces (indices into ``tri``, (F, 3, 3)) reach more than ``gap`` into open space:
+    a point of one of its faces (centroids, edge midpoints) outside the material and further than ``gap`` from
+    the pooled surface? Four 90° patches of a bottle's 13 mm neck reach 3.7 mm in (their chords leave an
+    18 mm bore); a patch of a solid tube, or of a gently curved wall, stays within the gap."""
+    h = _hull(tri[faces].reshape(-1, 3), 1e-4)
+    if h is None:
+        return False
+    hull = trimesh.convex.convex_hull(h)
+    T = hull.vertices[hull.faces]
+    probe = np.concatenate([T.mean(axis=1), (T + np.roll(T, 1, axis=1)).reshape(-1, 3) / 2])
+    _, dist, _ = trimesh.proximity.closest_point(pool, probe)
+    far = probe[dist > gap]
+    if len(far) == 0:
+        return False
+    return bool((~pool.contains(far)).any())
+
+
+def _bridge_free(
+    faces: np.ndarray,
+    tri: np.ndarray,
+    centroids: np.ndarray,
+    area: np.ndarray,
+    pool: trimesh.Trimesh,
+    depth: int,
+) -> list[np.ndarray]:
+    """A patch's faces, split in two (k-means, seeded) while its hull bridges open space (``_bridges``, with a
+    gap of 1.5 mm), at most ``depth`` times."""
+    if len(faces) == 0:
+        return []
+    if depth == 0 or len(faces) < 4 or not _bridges(faces, tri, pool, 0.0015):
+        return [faces]
+    from sklearn.cluster import KMeans
+
+    lab = KMeans(n_clusters=2, n_init=1, random_state=0).fit(
+        centroids[faces], sample_weight=area[faces] + 1e-12
+    )
+    return [
+        part
+        for c in (0, 1)
+        for part in _bridge_free(faces[lab.labels_ == c], tri, centroids, area, pool, depth - 1)
+    ]
+
+
 def _decompose(mesh: PartMesh, cell: float, max_patches: int, min_thickness: float) -> tuple:
     pieces: list[ConvexPiece] = []
     pool_v, pool_f, pool_part = [], [], []
@@ -105,14 +163,18 @@ def _decompose(mesh: PartMesh, cell: float, max_patches: int, min_thickness: flo
             )
         else:
             labels = np.zeros(len(F), int)
+        pool = trimesh.Trimesh(V, F, process=False)
+        hollow = _hollow_parts(mesh)
         for c in range(k):
-            sel = labels == c
-            if not sel.any():
+            sel0 = np.flatnonzero(labels == c)
+            if not len(sel0):
                 continue
-            h = _hull(tri[sel].reshape(-1, 3), min_thickness)
-            if h is not None:
-                part = int(np.bincount(P[sel], weights=area[sel]).argmax())
-                pieces.append(ConvexPiece(part, h))
+            split = int(np.bincount(P[sel0], weights=area[sel0]).argmax()) in hollow
+            for sel in _bridge_free(sel0, tri, centroids, area, pool, 3 if split else 0):
+                h = _hull(tri[sel].reshape(-1, 3), min_thickness)
+                if h is not None:
+                    part = int(np.bincount(P[sel], weights=area[sel]).argmax())
+                    pieces.append(ConvexPiece(part, h))
     if not pieces:
         raise InvalidInputError("mesh", f"{mesh.category}: no convex collision piece could be made")
     return tuple(pieces)

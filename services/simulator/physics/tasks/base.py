@@ -29,10 +29,11 @@ class TaskThresholds:
     sweep_max_error: float = 0.05
     sweep_max_lift: float = 0.02
     # pour
-    pour_sphere_radius: float = 0.005
+    pour_sphere_radius: float = 0.003
     pour_max_spheres: int = 20
     pour_min_fraction: float = 0.9
     pour_sphere_density: float = 1000.0
+    pour_sphere_friction: float = 0.0  # the content stands for a liquid: it flows, it does not pile up
 
     def to_dict(self) -> dict:
         return asdict(self)

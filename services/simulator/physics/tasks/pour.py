@@ -4,11 +4,16 @@ Description: pour the tool's content into the target container.
 
 Randomisation: the scene kit's; the content is ``pour_max_spheres`` spheres of ``pour_sphere_radius`` (fewer
 when the tool's cavity is small), placed in the lower half of the tool's cavity when the tool reaches the
-pre-pour pose.
+pre-pour pose. The content stands for a liquid: the spheres are small (3 mm: 5 mm ones arch and jam in a
+bottle's 20–26 mm neck) and frictionless (``pour_sphere_friction``; with 0.3 they stay put on a mug's wall
+tipped 20° past vertical).
 
 The cavity: grid points (spacing 2.2 radii) in the tool's object frame (upright) that lie inside the tool's
-convex hull, at least a radius + 1.5 mm from its surface, and open upwards (a vertical ray meets no part of
-the tool). The target's inner volume: its convex hull in its own frame, below its rim.
+convex hull, at least a radius + 1.5 mm from its surface, enclosed by the tool (rays straight down and in 8
+horizontal directions all meet it: not beside or under it) and not inside its material (inside none of the
+closed primitives it is built from).
+A closed solid therefore has no cavity, and gets no content. The target's inner volume: its convex hull in
+its own frame, below its rim.
 
 Success: at least ``pour_min_fraction`` of the spheres are inside the target's inner volume after the hold.
 """
@@ -21,6 +26,28 @@ import trimesh
 from services.simulator.physics.tasks import task
 from services.simulator.physics.tasks.base import TaskCheck, TaskContext, TaskResult
 from services.simulator.physics.world import PhysicsWorld, to_pose
+
+
+def _in_material(mesh, points: np.ndarray) -> np.ndarray:
+    """(n,) bool: each point (object frame) lies inside one of the closed primitives the object is built
+    from (``PartMesh.pieces``; the whole mesh when it records none)."""
+    sources = mesh.pieces or [(0, mesh.vertices, mesh.faces)]
+    inside = np.zeros(len(points), bool)
+    for _, v, f in sources:
+        tm = trimesh.Trimesh(v, f, process=True)
+        if tm.is_watertight and tm.volume > 0:
+            inside |= tm.contains(points)
+    return inside
+
+
+def _enclosed(mesh, tm: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """(n,) bool: each point (object frame) is enclosed by the mesh below and on every side, and is not in
+    its material (see the module docstring)."""
+    ok = ~_in_material(mesh, points)
+    for a in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+        ok &= tm.ray.intersects_any(points, np.tile([np.cos(a), np.sin(a), 0.0], (len(points), 1)))
+    ok &= tm.ray.intersects_any(points, np.tile([0.0, 0.0, -1.0], (len(points), 1)))
+    return ok
 
 
 def cavity_points(mesh, radius: float, limit: int) -> np.ndarray:
@@ -39,8 +66,7 @@ def cavity_points(mesh, radius: float, limit: int) -> np.ndarray:
     grid = grid[dist > radius + 0.0015]
     if len(grid) == 0:
         return grid
-    hits = tm.ray.intersects_any(grid, np.tile([0.0, 0.0, 1.0], (len(grid), 1)))
-    grid = grid[~hits]
+    grid = grid[_enclosed(mesh, tm, grid)]
     if len(grid) == 0:
         return grid
     z0 = grid[:, 2].min()
@@ -64,7 +90,7 @@ class Pour(TaskCheck):
     def _spawn(self, world: PhysicsWorld) -> None:
         th, sp = self.th, world.sapien
         T = self.ctx.tool.pose
-        mat = sp.physx.PhysxMaterial(0.3, 0.3, 0.0)
+        mat = sp.physx.PhysxMaterial(th.pour_sphere_friction, th.pour_sphere_friction, 0.0)
         for k, p in enumerate(self.local @ T[:3, :3].T + T[:3, 3]):
             shape = sp.physx.PhysxCollisionShapeSphere(th.pour_sphere_radius, mat)
             shape.set_density(th.pour_sphere_density)

@@ -1,11 +1,13 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``services/common/assets/scenes-v3.json``, built by ``grow2 bench sim-scenes``): per planned task, scene
-seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in physics with
-one of its acceptable tools when the set is built; the tools that did are recorded, with the thresholds
-and physics settings it was built with (a rebuild with other settings starts afresh). v2 is v1's recipe
-with frictionless arm joints (``PhysicsSettings.joint_friction``), under which the arm reaches its targets.
+**Scene set** (``services/common/assets/scenes-v4.json``, built by ``grow2 bench sim-scenes``): per planned
+task, scene seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in
+physics with one of its acceptable tools when the set is built, and the task's check can judge every
+acceptable tool in it (``unjudgeable``: no pour with a closed kettle); the tools that did are recorded, with
+the thresholds and physics settings it was built with (a rebuild with other settings starts afresh). v4 is
+built afresh for real cavities in pour: a walled, open bottle, no content where a vessel has no cavity,
+small frictionless content, hollow parts' collision pieces that keep a bore open.
 
 **Methods** (all with the same planner and physics):
 
@@ -58,7 +60,7 @@ from services.common.vocab import PLANNED_TASKS
 from services.evaluation.report import bar_chart, write_json, write_text
 from services.simulator.config import PhysicsSettings
 from services.simulator.physics.episode import run_episode
-from services.simulator.physics.tasks import TaskThresholds
+from services.simulator.physics.tasks import TaskThresholds, get_task_check
 from services.simulator.scene import Scene, SceneError
 from services.simulator.stages import cached_scene
 from services.simulator.task_table import get_task
@@ -259,6 +261,17 @@ class SimBenchSettings:
             raise ValueError(f"mode must be attached or physical, got {self.mode!r}")
 
 
+def unjudgeable(scene: Scene, th: TaskThresholds) -> str | None:
+    """Why the task's physics check cannot judge one of the scene's acceptable tools (``TaskCheck.
+    cannot_judge``: a pour with a closed kettle), or None. Such a scene is not admitted."""
+    check = get_task_check(scene.task, th)
+    for acc in scene.acceptable_tools():
+        why = check.cannot_judge(scene.objects[acc["object_id"] - 1].mesh)
+        if why:
+            return why
+    return None
+
+
 def _admitted(doc: dict) -> dict[str, int]:
     """Admitted scenes per task, over every task of the set (a build of some tasks keeps the others')."""
     names = [t for t in PLANNED_TASKS if t in doc["tried"] or any(x["task"] == t for x in doc["scenes"])]
@@ -312,10 +325,11 @@ def build_scene_set(
                 seed += 1
                 continue
             doc["tried"][task] = doc["tried"].get(task, 0) + 1
-            ok = []
+            ok, why = [], None
             try:
                 s = scene_of(task, seed)
-                for acc in s.acceptable_tools():
+                why = unjudgeable(s, th)
+                for acc in [] if why else s.acceptable_tools():
                     if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]:
                         ok.append(acc["category"])
             except SceneError:
@@ -330,7 +344,8 @@ def build_scene_set(
             doc["admitted"] = _admitted(doc)
             write_json(out, doc)
             if progress:
-                progress(f"{task} seed {seed}: {'admitted ' + ','.join(ok) if ok else 'rejected'}")
+                verdict = "admitted " + ",".join(ok) if ok else f"rejected ({why})" if why else "rejected"
+                progress(f"{task} seed {seed}: {verdict}")
             seed += 1
     doc["admitted"] = _admitted(doc)
     doc["seconds"] = round(doc.get("seconds", 0.0) + time.perf_counter() - t0, 1)
@@ -348,7 +363,12 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
             keep.append(entry)
             continue
         s = scene_of(entry["task"], entry["seed"])
-        ok = [c for c in entry["tools_ok"] if truth_episode(s, c, mode, 0, timeout, th)["success"]]
+        why = unjudgeable(s, th)
+        ok = (
+            []
+            if why
+            else [c for c in entry["tools_ok"] if truth_episode(s, c, mode, 0, timeout, th)["success"]]
+        )
         rec = found[entry["task"]]
         if ok:
             keep.append(entry | {"tools_ok": ok})

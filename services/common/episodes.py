@@ -36,7 +36,8 @@ FAILURE_STAGES = (
 )
 # Built by ``grow2 bench sim-scenes`` (package data, so a service image has it).
 # v2: built with frictionless arm joints (PhysicsSettings.joint_friction); v3: v2 rechecked and topped up
-# under the planner that keeps contact motions on their straight path (v2 admitted plans that strayed).
+# under the planner that keeps contact motions on their straight path (v2 admitted plans that strayed);
+# v4: built afresh for pour on real cavities (v3's kettle and bottle "content" sat on their outside).
 SCENE_SET_VERSION = 4
 SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 

@@ -72,6 +72,31 @@ def test_a_recheck_drops_an_admitted_scene_the_oracle_no_longer_solves(tmp_path)
     assert out["admitted"] == {"pound": 0, "cut": 1}
 
 
+def test_a_pour_scene_with_a_closed_kettle_is_not_admitted(tmp_path):
+    """The pour check cannot judge a lidded kettle (its content would leave by the spout, which the simulated
+    content does not pass): a scene where one is acceptable is rejected before any episode, with the
+    reason; one whose acceptable tools are open vessels is judged."""
+    from services.benchmarks.sim import scene_of, unjudgeable
+    from services.simulator.physics.tasks import TaskThresholds
+
+    th = TaskThresholds()
+    kettle = next(
+        s
+        for s in (scene_of("pour", k) for k in range(40))
+        if any(a["category"] == "kettle" for a in s.acceptable_tools())
+    )
+    assert "kettle has no open cavity" in unjudgeable(kettle, th)
+    mug = next(
+        s
+        for s in (scene_of("pour", k) for k in range(40))
+        if {a["category"] for a in s.acceptable_tools()} <= {"mug", "bottle", "cup"}
+    )
+    assert unjudgeable(mug, th) is None
+    sset = tmp_path / "scenes.json"
+    doc = build_scene_set(sset, ("pour",), per_task=1, first_seed=kettle.seed, max_seeds=1)
+    assert doc["rejected"] == {"pour": [kettle.seed]} and doc["scenes"] == []
+
+
 def test_bad_benchmark_requests_name_the_problem():
     with pytest.raises(
         ValueError, match=r"unknown method.*available: oracle, random-tool, pipeline, single-view"

@@ -80,6 +80,12 @@ class TaskCheck:
         self.th = thresholds
         self.ctx: TaskContext | None = None
 
+    def cannot_judge(self, tool_mesh) -> str | None:
+        """Why this check cannot judge the task done with ``tool_mesh`` (a ``PartMesh``, object frame), or
+        None. The physics benchmark admits no scene with such an acceptable tool: a method that chose it
+        would fail for the simulator's sake, not its own."""
+        return None
+
     def setup(self, world: PhysicsWorld, ctx: TaskContext) -> None:
         self.ctx = ctx
 

@@ -12,8 +12,9 @@ The cavity: grid points (spacing 2.2 radii) in the tool's object frame (upright)
 convex hull, at least a radius + 1.5 mm from its surface, enclosed by the tool (rays straight down and in 8
 horizontal directions all meet it: not beside or under it) and not inside its material (inside none of the
 closed primitives it is built from).
-A closed solid therefore has no cavity, and gets no content. The target's inner volume: its convex hull in
-its own frame, below its rim.
+A closed solid (the scene kit's kettle and teapot, lidded) therefore has no cavity: the check cannot judge a
+pour with it (``cannot_judge``), and the physics benchmark admits no scene where it is acceptable. The
+target's inner volume: its convex hull in its own frame, below its rim.
 
 Success: at least ``pour_min_fraction`` of the spheres are inside the target's inner volume after the hold.
 """
@@ -77,6 +78,14 @@ def cavity_points(mesh, radius: float, limit: int) -> np.ndarray:
 
 @task("pour")
 class Pour(TaskCheck):
+    def cannot_judge(self, tool_mesh) -> str | None:
+        if len(cavity_points(tool_mesh, self.th.pour_sphere_radius, 1)) == 0:
+            return (
+                f"a {tool_mesh.category} has no open cavity to hold the content (a closed body pours by its "
+                "spout, which the simulated content does not pass)"
+            )
+        return None
+
     def setup(self, world: PhysicsWorld, ctx: TaskContext) -> None:
         super().setup(world, ctx)
         th = self.th

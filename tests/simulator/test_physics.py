@@ -426,19 +426,18 @@ def test_an_open_bottles_neck_stays_open_and_it_pours():
     bowl = _body(w, "bowl", T=_at(0.5, 0.0))
     rim = bowl.world_points()[:, 2].max()
     mouth = np.array([*c, m.vertices[:, 2].max()])
-    p_mouth = np.array([0.5, 0.0, rim + 0.25])
-    bottle = _body(w, "bottle", seed=2, T=_at(*(p_mouth - mouth)))
+    p_mouth = np.array([0.5, 0.0, rim + 0.06])  # the mouth 6 cm over the bowl's centre, as at a pre-pour pose
+
+    def tilted(deg: float) -> np.ndarray:  # the bottle turned about its mouth, the mouth towards +x
+        a = np.radians(deg)
+        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        return _at(*(p_mouth - R @ mouth), rot=R)
+
+    bottle = _body(w, "bottle", seed=2, T=tilted(80.0))
     check = get_task_check("pour")
     check.setup(w, _ctx(bottle, bowl, "neck", "label", "rim"))
     assert len(check.local) == 20
-    path = []
-    for deg in np.linspace(0, 170, 60):  # turn the bottle about its mouth until it is nearly upside down
-        a = np.radians(deg)
-        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = p_mouth - R @ mouth
-        path.append(T)
+    path = [tilted(d) for d in np.linspace(80, 170, 40)]  # from lying nearly level to nearly upside down
     w.step()
     check.on_step(w, "post-pour")
     _script(w, check, bottle, path + [path[-1]] * 60, "post-pour", steps_each=8)

@@ -329,9 +329,12 @@ def build_scene_set(
             try:
                 s = scene_of(task, seed)
                 why = unjudgeable(s, th)
-                for acc in [] if why else s.acceptable_tools():
-                    if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]:
-                        ok.append(acc["category"])
+                if why is None:
+                    ok = [
+                        acc["category"]
+                        for acc in s.acceptable_tools()
+                        if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]
+                    ]
             except SceneError:
                 pass
             if ok:
@@ -363,12 +366,8 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
             keep.append(entry)
             continue
         s = scene_of(entry["task"], entry["seed"])
-        why = unjudgeable(s, th)
-        ok = (
-            []
-            if why
-            else [c for c in entry["tools_ok"] if truth_episode(s, c, mode, 0, timeout, th)["success"]]
-        )
+        tools = [] if unjudgeable(s, th) else entry["tools_ok"]
+        ok = [c for c in tools if truth_episode(s, c, mode, 0, timeout, th)["success"]]
         rec = found[entry["task"]]
         if ok:
             keep.append(entry | {"tools_ok": ok})

@@ -336,6 +336,14 @@ def test_lift_raises_the_target_by_its_handle_and_fails_when_nothing_is_under_it
     assert not r.success and r.measures["max_rise_m"] < 0.005
 
 
+def _tipped(mouth: np.ndarray, p_mouth: np.ndarray, deg: float) -> np.ndarray:
+    """The pose that turns a vessel ``deg`` about its ``mouth`` (object frame), the mouth towards +x, with the
+    mouth held at ``p_mouth`` (world)."""
+    a = np.radians(deg)
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    return _at(*(p_mouth - R @ mouth), rot=R)
+
+
 def _pour_world(dx: float):
     w = PhysicsWorld()
     bowl = _body(w, "bowl", T=_at(0.5, 0.0))
@@ -348,14 +356,7 @@ def _pour_world(dx: float):
     mug = _body(w, "mug", T=_at(*(p_mouth - mouth)))
     check = get_task_check("pour")
     check.setup(w, _ctx(mug, bowl, "rim", "handle", "rim"))
-    path = []
-    for deg in np.linspace(0, 110, 60):  # tip the mug about its mouth, the mouth turning towards +x
-        a = np.radians(deg)
-        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = p_mouth - R @ mouth
-        path.append(T)
+    path = [_tipped(mouth, p_mouth, d) for d in np.linspace(0, 110, 60)]
     return w, check, mug, path + [path[-1]] * 40
 
 
@@ -428,16 +429,13 @@ def test_an_open_bottles_neck_stays_open_and_it_pours():
     mouth = np.array([*c, m.vertices[:, 2].max()])
     p_mouth = np.array([0.5, 0.0, rim + 0.06])  # the mouth 6 cm over the bowl's centre, as at a pre-pour pose
 
-    def tilted(deg: float) -> np.ndarray:  # the bottle turned about its mouth, the mouth towards +x
-        a = np.radians(deg)
-        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        return _at(*(p_mouth - R @ mouth), rot=R)
-
-    bottle = _body(w, "bottle", seed=2, T=tilted(80.0))
+    bottle = _body(w, "bottle", seed=2, T=_tipped(mouth, p_mouth, 80.0))
     check = get_task_check("pour")
     check.setup(w, _ctx(bottle, bowl, "neck", "label", "rim"))
     assert len(check.local) == 20
-    path = [tilted(d) for d in np.linspace(80, 170, 40)]  # from lying nearly level to nearly upside down
+    path = [
+        _tipped(mouth, p_mouth, d) for d in np.linspace(80, 170, 40)
+    ]  # from lying nearly level to nearly upside down
     w.step()
     check.on_step(w, "post-pour")
     _script(w, check, bottle, path + [path[-1]] * 60, "post-pour", steps_each=8)

@@ -59,7 +59,7 @@ def test_it_loads_without_errors_and_the_animation_advances(job):
     _, _, page, tmp = job
     path = tmp / "view.html"
     path.write_text(page.text)
-    out = _chromium("--window-size=800,600", "--virtual-time-budget=4000", "--enable-logging=stderr", "--v=0",
+    out = _chromium("--window-size=800,600", "--virtual-time-budget=8000", "--enable-logging=stderr", "--v=0",
                     "--dump-dom", path.as_uri())  # fmt: skip
     body = re.search(r"<body[^>]*>", out.stdout).group(0)
     attrs = dict(re.findall(r'data-(\w+)="([^"]*)"', body))

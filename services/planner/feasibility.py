@@ -151,7 +151,7 @@ def check_feasibility(
     tool_pts, others = surface_points(tool), obstacle_points([], point_cloud)
 
     def motions(variant: int) -> list[tuple[str, np.ndarray]]:
-        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others)
+        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others, target)
         return [(kp.name, kp.M) for kp in plan.poses]
 
     screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance)

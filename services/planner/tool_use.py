@@ -113,7 +113,7 @@ def plan_tool_use(
     tool_pts = surface_points(tool)
     others = obstacle_points(obstacles, point_cloud)
     t0 = time.perf_counter()
-    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts, others)
+    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts, others, target)
     t1 = time.perf_counter()
     if grasps is None:
         sampler = sampler or AntipodalSampler()
@@ -139,7 +139,16 @@ def plan_tool_use(
         return [
             (k.name, k.M)
             for k in key_poses(
-                task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts, others
+                task,
+                grasp_region,
+                tool_fn,
+                target_fn,
+                s,
+                variant,
+                sweep_direction,
+                tool_pts,
+                others,
+                target,
             ).poses
         ]
 
@@ -179,7 +188,16 @@ def plan_tool_use(
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     plan = key_poses(
-        task, grasp_region, tool_fn, target_fn, s, res.variant or 0, sweep_direction, tool_pts, others
+        task,
+        grasp_region,
+        tool_fn,
+        target_fn,
+        s,
+        res.variant or 0,
+        sweep_direction,
+        tool_pts,
+        others,
+        target,
     )
     failure = None if res.success else res.failure_summary()
     return PlanOutput(

@@ -305,3 +305,59 @@ def test_pour_turns_a_mug_mouth_down_even_from_a_smeared_rim(region, seed, yaw):
         centre = np.array(plan.vectors["rim"]["centre"][:2])
         mouth = plan.poses[1].M[:3, :3] @ rim.centroid + plan.poses[1].M[:3, 3]
         assert post[:2] @ (centre - mouth[:2]) > 0  # ... towards the target
+
+
+def _object_mesh(category: str, at, yaw: float, seed: int = 0):
+    """A whole scene-kit object (trimesh, world frame) placed like ``part_region`` places its parts."""
+    import trimesh
+
+    from services.simulator.objects import build_object
+    from services.simulator.scene import rot_z, translation
+
+    m = build_object(category, seed)
+    T = translation([at[0], at[1], 0.0]) @ rot_z(yaw)
+    return trimesh.Trimesh(m.vertices @ T[:3, :3].T + T[:3, 3], m.faces, process=False)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.0, 2.5])
+def test_a_socket_axis_holds_when_the_region_takes_in_some_of_the_body(region, yaw):
+    # A part segmentation that takes in some of the mug's belly beside the handle tilts the region's box
+    # (its smallest edge no longer crosses the handle's loop); the handle's place beside the body does not.
+    at = (0.6, -0.05)
+    clean = region("mug", "handle", at=at, yaw=yaw)
+    belly = region("mug", "belly", at=at, yaw=yaw)
+    near = np.linalg.norm(belly.points - clean.centroid, axis=1) < 0.045
+    dirty = RegionGeometry.from_points(
+        np.concatenate([clean.points, belly.points[near]]),
+        np.concatenate([clean.normals, belly.normals[near]]),
+    )
+    axis = clean.obb.rotation[:, 2]  # the loop's normal: the ground-truth socket axis
+    assert abs(axis[2]) < 0.05
+    s0 = dirty.obb.rotation[:, 2]
+    assert min(_angle(s0, axis), _angle(-s0, axis)) > 20  # the premise: the box misleads
+    c, sv = socket_vector(dirty, 0, _object_mesh("mug", at, yaw))
+    assert min(_angle(sv, axis), _angle(-sv, axis)) < 5
+    assert sv @ (c * [1, 1, 0]) > 0  # pushed away from the robot base
+    _, sv_old = socket_vector(dirty)  # without the target's mesh: the box, as before
+    np.testing.assert_allclose(np.abs(sv_old), np.abs(s0), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("category", "part", "kind"),
+    [
+        ("ring", "ring", "vertical"),
+        ("bucket", "handle", "level"),
+        ("kettle", "handle", "level"),
+        ("pot", "handle", "level"),
+    ],
+)
+def test_a_socket_axis_agrees_with_the_loops_normal_on_clean_regions(region, category, part, kind):
+    at, yaw = (0.55, 0.1), 0.7
+    target = region(category, part, at=at, yaw=yaw).pieces()[0]
+    axis = target.obb.rotation[:, 2]
+    _, sv = socket_vector(target, 0, _object_mesh(category, at, yaw))
+    assert min(_angle(sv, axis), _angle(-sv, axis)) < 3
+    if kind == "vertical":
+        assert _angle(sv, [0, 0, -1]) < 1e-6  # a ring lying flat is entered from above
+    else:
+        assert abs(sv[2]) < 1e-9  # a handle is entered level

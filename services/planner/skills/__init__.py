@@ -14,6 +14,7 @@ import pkgutil
 from collections.abc import Callable
 
 import numpy as np
+import trimesh
 
 from services.common.errors import InvalidInputError
 from services.planner.config import KeyPoseSettings
@@ -59,10 +60,11 @@ def key_poses(
     sweep_direction: np.ndarray | None = None,
     tool_points: np.ndarray | None = None,
     obstacle_points: np.ndarray | None = None,
+    target_mesh: trimesh.Trimesh | None = None,
 ) -> KeyPosePlan:
     """Key poses for ``task`` (one of ``skills()``); ``tool_points`` (N, 3) world points of the whole tool
-    let sweeping keep it above the table, and ``obstacle_points`` (M, 3, the other objects) above what lies
-    low in its path."""
+    let sweeping keep it above the table, ``obstacle_points`` (M, 3, the other objects) above what lies
+    low in its path, and ``target_mesh`` (the whole target, world frame) where a socket opens."""
     table = skills()
     if task not in table:
         raise InvalidInputError(
@@ -77,6 +79,7 @@ def key_poses(
         sweep_direction,
         tool_points,
         obstacle_points,
+        target_mesh,
     )
     return table[task](inp)
 

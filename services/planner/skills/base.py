@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
@@ -244,7 +245,8 @@ def pick(cands: list[np.ndarray], variant: int) -> tuple[np.ndarray, int]:
 class SkillInput:
     """What a skill is computed from (world frame, metres): the three regions, the settings, the variant
     (which ambiguity to resolve how), the sweep direction (unit, horizontal; default +y), the whole tool's
-    points (N, 3) for table clearance and the other objects' points (M, 3) to pass over."""
+    points (N, 3) for table clearance, the other objects' points (M, 3) to pass over and the whole target's
+    mesh, where its sockets open."""
 
     grasp: RegionGeometry
     tool_fn: RegionGeometry
@@ -254,3 +256,4 @@ class SkillInput:
     sweep_direction: np.ndarray | None = None
     tool_points: np.ndarray | None = None
     obstacle_points: np.ndarray | None = None  # (M, 3) world points of the other objects (sweeping over them)
+    target_mesh: trimesh.Trimesh | None = None  # the whole target, world frame (where its sockets open)

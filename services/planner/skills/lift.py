@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 
 from services.planner.config import KeyPoseSettings
 from services.planner.skills import skill
@@ -35,20 +36,57 @@ def insertion_vector(
     return obb.center + a * obb.extents[0] / 2, a
 
 
-def socket_vector(target_fn: RegionGeometry, variant: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(origin, unit direction) along the shortest OBB edge from the OBB centre, pointing away from the robot
-    base at the world origin (so the tool is pushed away from the arm), or downwards when the axis is
-    mostly vertical; variant bit 3 flips it."""
+# A socket region lower than this fraction of its horizontal spread lies flat (a ring on the table:
+# entered from above). Measured on the scene kit's ground truth: rings 0.11-0.18, handles 0.44 and more.
+FLAT_RATIO = 0.3
+# A handle this far (m, horizontally) from the body's centre is on its side (a mug's, a pot's: 4.3-11 cm);
+# nearer, it arches over the top (a bucket's bail, a kettle's handle: under 1 cm, 1.6 cm on a reconstruction).
+SIDE_OFFSET = 0.03
+
+
+def socket_axis(points: np.ndarray, body_centre: np.ndarray) -> tuple[np.ndarray, str]:
+    """(unit axis (world frame) through a socket's opening, its kind: ``flat``, ``side`` or ``top``) from
+    the socket region's points (N, 3) and the centre of the whole target (3,): vertical for a region lying
+    flat; else horizontal, across the direction from the body's centre to a handle on its side, or across
+    the long horizontal spread of one arching over the top. A handle's loop lies in a vertical plane through the body's axis, and these cues
+    hold when the region also takes in some of the body beside the handle, which tilts its smallest box
+    edge by tens of degrees (measured on the embedded pipeline: 7-48°, against 0.2-6° for this)."""
+    p = np.asarray(points, dtype=np.float64)
+    c = p.mean(axis=0)
+    xy = p[:, :2] - c[:2]
+    _, evec = np.linalg.eigh(np.cov(xy.T))  # ascending: evec[:, 1] the long horizontal spread
+    if np.ptp(p[:, 2]) < FLAT_RATIO * np.ptp(xy @ evec[:, 1]):
+        return np.array([0.0, 0.0, 1.0]), "flat"
+    off = (c - np.asarray(body_centre, dtype=np.float64))[:2]
+    side = bool(np.linalg.norm(off) > SIDE_OFFSET)
+    d = np.array([-off[1], off[0]]) if side else evec[:, 0]
+    return np.array([d[0], d[1], 0.0]) / np.linalg.norm(d), "side" if side else "top"
+
+
+def socket_vector(
+    target_fn: RegionGeometry, variant: int = 0, target_mesh: trimesh.Trimesh | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(origin, unit direction) from the socket region's OBB centre: with ``target_mesh`` (the whole
+    target, world frame) along :func:`socket_axis`, and for a handle arching over the top at the height
+    of the region's centroid (its box reaches down to the rim or lid that a segmentation takes in with it:
+    measured 7-23 mm low on the embedded pipeline; an arc's centroid lies a little above its box centre,
+    further from what is under it), else along the region's shortest OBB edge; pointing
+    away from the robot base at the world origin (so the tool is pushed away from the arm), or downwards
+    when the axis is mostly vertical; variant bit 3 flips it."""
     obb = target_fn.obb
-    s = obb.rotation[:, 2]
+    c, s = np.array(obb.center, dtype=np.float64), obb.rotation[:, 2]
+    if target_mesh is not None and len(target_mesh.faces) and len(target_fn.points) >= 3:
+        s, kind = socket_axis(target_fn.points, target_mesh.centroid)
+        if kind == "top":
+            c[2] = float(np.mean(target_fn.points[:, 2]))
     if abs(s[2]) > 0.7:  # a vertical socket (a ring lying flat) is entered from above
         if s[2] > 0:
             s = -s
     else:
-        horizontal = obb.center * [1.0, 1.0, 0.0]
+        horizontal = c * [1.0, 1.0, 0.0]
         if s @ horizontal < 0:
             s = -s
-    return obb.center, s * sign(variant, 3)
+    return c, s * sign(variant, 3)
 
 
 def lift(
@@ -57,6 +95,7 @@ def lift(
     target_fn: RegionGeometry,
     s: KeyPoseSettings,
     variant: int = 0,
+    target_mesh: trimesh.Trimesh | None = None,
 ) -> KeyPosePlan:
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
     post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
@@ -64,7 +103,7 @@ def lift(
     entered at one piece, the one nearest to the robot first; the variant enumerates them."""
     target_fn, variant = pick(target_fn.pieces(), variant)
     tip, u = insertion_vector(tool_fn, grasp, variant)
-    c, sv = socket_vector(target_fn, variant)
+    c, sv = socket_vector(target_fn, variant, target_mesh)
     R = about(sv, spin(variant)) @ rotation_between(u, sv)
     pre = motion(R, tip, c - s.insert_offset * sv)
     dist = s.insert_distance
@@ -91,4 +130,4 @@ def lift(
 
 @skill("lift")
 def plan(inp: SkillInput) -> KeyPosePlan:
-    return lift(inp.tool_fn, inp.grasp, inp.target_fn, inp.settings, inp.variant)
+    return lift(inp.tool_fn, inp.grasp, inp.target_fn, inp.settings, inp.variant, inp.target_mesh)

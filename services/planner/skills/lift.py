@@ -63,22 +63,29 @@ def socket_axis(points: np.ndarray, body_centre: np.ndarray) -> tuple[np.ndarray
     return np.array([d[0], d[1], 0.0]) / np.linalg.norm(d), "side" if side else "top"
 
 
+# The region box's smallest edge is exact on a clean region (within 1.7° of socket_axis on the scene kit's
+# ground truth); further than this from socket_axis, the region has taken in some of the body.
+BOX_AGREES_DEG = 10.0
+
+
 def socket_vector(
     target_fn: RegionGeometry, variant: int = 0, target_mesh: trimesh.Trimesh | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(origin, unit direction) from the socket region's OBB centre: with ``target_mesh`` (the whole
-    target, world frame) along :func:`socket_axis`, and for a handle arching over the top at the height
-    of the region's centroid (its box reaches down to the rim or lid that a segmentation takes in with it:
-    measured 7-23 mm low on the embedded pipeline; an arc's centroid lies a little above its box centre,
-    further from what is under it), else along the region's shortest OBB edge; pointing
-    away from the robot base at the world origin (so the tool is pushed away from the arm), or downwards
-    when the axis is mostly vertical; variant bit 3 flips it."""
+    """(origin, unit direction): the socket region's OBB centre and shortest edge, unless ``target_mesh``
+    (the whole target, world frame) is given and :func:`socket_axis` lies more than ``BOX_AGREES_DEG``
+    from that edge: a region that took in some of the body. Then along :func:`socket_axis`, and for a
+    handle arching over the top at the height of the region's centroid (the box reaches down to the rim or
+    lid taken in with it: measured 7-23 mm low on the embedded pipeline). Pointing away from the robot
+    base at the world origin (so the tool is pushed away from the arm), or downwards when the axis is
+    mostly vertical; variant bit 3 flips it."""
     obb = target_fn.obb
     c, s = np.array(obb.center, dtype=np.float64), obb.rotation[:, 2]
     if target_mesh is not None and len(target_mesh.faces) and len(target_fn.points) >= 3:
-        s, kind = socket_axis(target_fn.points, target_mesh.centroid)
-        if kind == "top":
-            c[2] = float(np.mean(target_fn.points[:, 2]))
+        axis, kind = socket_axis(target_fn.points, target_mesh.centroid)
+        if abs(float(axis @ s)) < np.cos(np.radians(BOX_AGREES_DEG)):
+            s = axis
+            if kind == "top":
+                c[2] = float(np.mean(target_fn.points[:, 2]))
     if abs(s[2]) > 0.7:  # a vertical socket (a ring lying flat) is entered from above
         if s[2] > 0:
             s = -s

@@ -48,9 +48,10 @@ def socket_axis(points: np.ndarray, body_centre: np.ndarray) -> tuple[np.ndarray
     """(unit axis (world frame) through a socket's opening, its kind: ``flat``, ``side`` or ``top``) from
     the socket region's points (N, 3) and the centre of the whole target (3,): vertical for a region lying
     flat; else horizontal, across the direction from the body's centre to a handle on its side, or across
-    the long horizontal spread of one arching over the top. A handle's loop lies in a vertical plane through the body's axis, and these cues
-    hold when the region also takes in some of the body beside the handle, which tilts its smallest box
-    edge by tens of degrees (measured on the embedded pipeline: 7-48°, against 0.2-6° for this)."""
+    the long horizontal spread of one arching over the top. A handle's loop lies in a vertical plane
+    through the body's axis, and these cues hold when the region also takes in some of the body beside the
+    handle, which tilts its smallest box edge by tens of degrees (measured on the embedded pipeline: 7-48°,
+    against 0.2-6° for this)."""
     p = np.asarray(points, dtype=np.float64)
     c = p.mean(axis=0)
     xy = p[:, :2] - c[:2]
@@ -107,7 +108,8 @@ def lift(
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
     post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
     table); post-lift: ``lift_height`` up. A socket region in separate pieces (a pot's two handles) is
-    entered at one piece, the one nearest to the robot first; the variant enumerates them."""
+    entered at one piece, the one nearest to the robot first; the variant enumerates them. ``target_mesh``:
+    the whole target (world frame), for :func:`socket_vector`."""
     target_fn, variant = pick(target_fn.pieces(), variant)
     tip, u = insertion_vector(tool_fn, grasp, variant)
     c, sv = socket_vector(target_fn, variant, target_mesh)

@@ -113,7 +113,14 @@ def plan_tool_use(
     tool_pts = surface_points(tool)
     others = obstacle_points(obstacles, point_cloud)
     t0 = time.perf_counter()
-    plan0 = key_poses(task, grasp_region, tool_fn, target_fn, s, 0, sweep_direction, tool_pts, others, target)
+
+    def plan_for(variant: int):
+        """The key poses of one variant, on this call's regions, points and target."""
+        return key_poses(
+            task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts, others, target
+        )
+
+    plan0 = plan_for(0)
     t1 = time.perf_counter()
     if grasps is None:
         sampler = sampler or AntipodalSampler()
@@ -136,21 +143,7 @@ def plan_tool_use(
         return PlanOutput(task, True, _kp(plan0), grasps[0], ee, None, len(grasps), timings)
 
     def poses(variant: int) -> list[tuple[str, np.ndarray]]:
-        return [
-            (k.name, k.M)
-            for k in key_poses(
-                task,
-                grasp_region,
-                tool_fn,
-                target_fn,
-                s,
-                variant,
-                sweep_direction,
-                tool_pts,
-                others,
-                target,
-            ).poses
-        ]
+        return [(k.name, k.M) for k in plan_for(variant).poses]
 
     model = panda_model()
     named = {"target": target, **{f"obstacle{i}": m for i, m in enumerate(obstacles)}}
@@ -187,18 +180,7 @@ def plan_tool_use(
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
-    plan = key_poses(
-        task,
-        grasp_region,
-        tool_fn,
-        target_fn,
-        s,
-        res.variant or 0,
-        sweep_direction,
-        tool_pts,
-        others,
-        target,
-    )
+    plan = plan_for(res.variant or 0)
     failure = None if res.success else res.failure_summary()
     return PlanOutput(
         task, res.success, _kp(plan), res.grasp, res.ee_poses, res, len(grasps), timings, failure

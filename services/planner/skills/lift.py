@@ -86,7 +86,7 @@ def socket_vector(
         if abs(float(axis @ s)) < np.cos(np.radians(BOX_AGREES_DEG)):
             s = axis
             if kind == "top":
-                c[2] = float(np.mean(target_fn.points[:, 2]))
+                c[2] = float(target_fn.centroid[2])
     if abs(s[2]) > 0.7:  # a vertical socket (a ring lying flat) is entered from above
         if s[2] > 0:
             s = -s

@@ -5,7 +5,8 @@ at the first failure (each failure has a machine-readable ``code`` and a sentenc
    opening, or none of its grasps clears the table and the target (thin parts lying flat are held by the
    fingertips; see :mod:`services.planner.grasps`).
 2. ``unreachable``: for no (grasp, key-pose variant) pair does every hand pose — the pre-grasp, the grasp
-   and each key pose — have a collision-free IK solution (:class:`services.planner.motion.PairScreen`,
+   and each key pose — have a collision-free IK solution with the carried tool clear of the target (before
+   the interaction) and of the observed points (:class:`services.planner.motion.PairScreen`,
    the planner's own screen, over its pair order; ``reach_pairs`` pairs are IK-screened at most).
 3. ``function_geometry``: the tool's function part lacks the shape the task needs, measured on its region
    of the reconstructed mesh (:class:`services.planner.config.FeasibilitySettings`).
@@ -103,7 +104,14 @@ def check_feasibility(
     """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
     ``grasp_part``, ``function_part`` (for the sentences). ``start_q``: the arm's start (7 or 9 joint
     positions, rad); ``table_z``: the table top's height in the base frame (m)."""
-    from services.planner.motion import TABLE, IKScreen, PairScreen, PandaPlanner, pair_order
+    from services.planner.motion import (
+        TABLE,
+        IKScreen,
+        PairScreen,
+        PandaPlanner,
+        ToolClearance,
+        pair_order,
+    )
     from services.planner.tool_use import obstacle_points, surface_points
 
     s = settings or FeasibilitySettings()
@@ -154,7 +162,8 @@ def check_feasibility(
         plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others, target)
         return [(kp.name, kp.M) for kp in plan.poses]
 
-    screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance)
+    clear = ToolClearance(tool, target, [], point_cloud)
+    screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance, clear)
     order = pair_order(len(grasps), planner.cfg.variants, planner.cfg.max_attempts)
     why: Counter = Counter()
     reached, k = None, 0  # k: pairs IK-screened (the costly part; the table and reach tests are not counted)

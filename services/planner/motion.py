@@ -8,7 +8,8 @@ a pound is contact by definition — while the arm itself still avoids the targe
 Sequence: start → pre-grasp (``pregrasp_distance`` back along the approach) → grasp (straight line) →
 lift the tool (``retreat_height`` up) → each end-effector key pose. If a step fails, the next (grasp
 candidate, key-pose variant) pair is tried until ``timeout`` (default 60 s, as the paper); pairs that fail a
-cheap screen (tool under the table, out of reach, no collision-free IK) are skipped before any RRT.
+cheap screen (tool under the table, the carried tool into an obstacle, out of reach, no collision-free IK)
+are skipped before any RRT.
 """
 
 from __future__ import annotations
@@ -150,6 +151,67 @@ class IKScreen:
         return f"no collision-free IK solution ({hit})" if hit else "no IK solution (out of reach)"
 
 
+class ToolClearance:
+    """Whether the tool, carried to an object-level key pose ``M`` (4, 4, world), is clear of the scene:
+    of the obstacle meshes at every key pose, of the target before the interaction (the planner allows
+    tool–target contact from the second key pose on, see ``PandaPlanner._attempt``) and of the observed
+    point cloud (a point within ``cloud_margin`` m of the tool's surface, or inside a closed tool, is in a
+    1 cm voxel the tool enters). A cheap stand-in for the attached tool in the attempt's collision world,
+    checked once per variant."""
+
+    def __init__(
+        self,
+        tool: trimesh.Trimesh,
+        target: trimesh.Trimesh | None,
+        obstacles: Sequence[trimesh.Trimesh] = (),
+        cloud: np.ndarray | None = None,
+        cloud_margin: float = 0.005,
+    ) -> None:
+        self.tool = tool
+        self.others = trimesh.collision.CollisionManager()
+        for i, m in enumerate(obstacles):
+            self.others.add_object(f"obstacle{i}", m)
+        self.target = trimesh.collision.CollisionManager()
+        if target is not None:
+            self.target.add_object("target", target)
+        self.cloud = None if cloud is None or not len(cloud) else np.asarray(cloud, dtype=np.float64)
+        self.margin = cloud_margin
+        self._scene = None
+
+    def _cloud_hit(self, M: np.ndarray) -> float | None:
+        """The nearest cloud point's distance (m) to the tool moved by ``M`` when it is in the tool's way."""
+        import open3d as o3d
+
+        if self._scene is None:
+            self._scene = o3d.t.geometry.RaycastingScene()
+            self._scene.add_triangles(
+                o3d.core.Tensor(np.asarray(self.tool.vertices, np.float32)),
+                o3d.core.Tensor(np.asarray(self.tool.faces, np.uint32)),
+            )
+        Minv = np.linalg.inv(M)
+        p = self.cloud @ Minv[:3, :3].T + Minv[:3, 3]  # the cloud in the tool's rest pose
+        lo, hi = self.tool.bounds
+        p = p[np.all((p >= lo - self.margin) & (p <= hi + self.margin), axis=1)]
+        if not len(p):
+            return None
+        q = o3d.core.Tensor(p.astype(np.float32))
+        d = self._scene.compute_distance(q).numpy()
+        if self.tool.is_watertight:
+            d = np.where(self._scene.compute_occupancy(q).numpy() > 0.5, 0.0, d)
+        return float(d.min()) if float(d.min()) < self.margin else None
+
+    def __call__(self, M: np.ndarray, before_interaction: bool) -> str | None:
+        """Why the tool moved by ``M`` collides (a sentence), or None."""
+        hit, names = self.others.in_collision_single(self.tool, transform=M, return_names=True)
+        if hit:
+            return f"the carried tool would hit {sorted(names)[0]}"
+        if before_interaction and self.target.in_collision_single(self.tool, transform=M):
+            return "the carried tool would hit the target before the interaction"
+        if self.cloud is not None and len(self.tool.faces) and (d := self._cloud_hit(M)) is not None:
+            return f"the carried tool would come within {1000 * d:.0f} mm of the point cloud"
+        return None
+
+
 def pair_order(n_grasps: int, n_variants: int, diagonal: int) -> list[tuple[int, int]]:
     """Every (grasp index, key-pose variant) pair of the ``n_grasps`` × ``n_variants`` grid, in the order
     they are tried: first the diagonal k → (k mod n_grasps, k) for k < ``diagonal`` (each ranked grasp with
@@ -164,7 +226,8 @@ def pair_order(n_grasps: int, n_variants: int, diagonal: int) -> list[tuple[int,
 class PairScreen:
     """Cheap necessary conditions for a (grasp, key-pose variant) pair, checked before any motion is
     planned: the tool above the table at every key pose (:func:`tool_under_table`), every hand pose
-    within reach (:func:`reach_problem`) and, with an ``ik`` screen, a collision-free IK solution for the
+    within reach (:func:`reach_problem`), with a ``clearance`` the carried tool clear of the scene at every
+    key pose (:class:`ToolClearance`) and, with an ``ik`` screen, a collision-free IK solution for the
     pre-grasp, the grasp and each key pose (:class:`IKScreen`). ``key_poses(variant)`` → [(name, M)]
     object-level motions, computed once per variant; a variant whose motions repeat an earlier one's is
     reported as such (``motions`` → None) so it is not tried twice."""
@@ -176,9 +239,10 @@ class PairScreen:
         ik: IKScreen | None = None,
         table_z: float = 0.0,
         pregrasp_distance: float = 0.08,
+        clearance: ToolClearance | None = None,
     ) -> None:
         self.key_poses, self.tool_pts, self.ik = key_poses, tool_points, ik
-        self.table_z, self.pregrasp = table_z, pregrasp_distance
+        self.table_z, self.pregrasp, self.clearance = table_z, pregrasp_distance, clearance
         self._motions: dict[int, list[tuple[str, np.ndarray]] | None] = {}
         self._under: dict[int, tuple[str, str] | None] = {}
         self._seen: set[bytes] = set()
@@ -206,6 +270,11 @@ class PairScreen:
                 ),
                 None,
             )
+            if self._under[variant] is None and self.clearance is not None:
+                self._under[variant] = next(
+                    ((n, r) for k, (n, M) in enumerate(motions) if (r := self.clearance(M, k == 0))),
+                    None,
+                )
         if (bad := self._under[variant]) is not None:
             return bad
         pre = grasp.T_world_ee.copy()
@@ -306,7 +375,8 @@ class PandaPlanner:
         attempt = 0
         tool_pts = np.asarray(tool.vertices, dtype=np.float64)
         ik = IKScreen(self.world(None, target, obstacles, point_cloud, table, table_z), q, seed=cfg.seed)
-        screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance)
+        clear = ToolClearance(tool, target, obstacles, point_cloud)
+        screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear)
         order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
 
         def result(ok: bool, *extra) -> MotionResult:

@@ -6,7 +6,7 @@ from services.common.errors import InvalidInputError
 from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory, pose_error
 from services.planner.grasps import Grasp
-from services.planner.motion import PairScreen, off_screw_path, pair_order
+from services.planner.motion import PairScreen, ToolClearance, off_screw_path, pair_order
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object
@@ -164,3 +164,47 @@ def test_the_pair_screen_rejects_a_tool_in_the_table_and_an_unreachable_pose_and
     assert screen(grasp, 1) is None
     step, why = screen(grasp, 3)
     assert step == "pre-pound" and "beyond the Panda's reach" in why
+
+
+def test_the_pair_screen_rejects_a_carried_tool_that_would_hit_the_scene():
+    """A 10 cm bar carried 20 cm up: clear; carried into a box beside it: rejected at that key pose; into
+    the target at the pre-pose (no contact allowed yet) but not at the interaction pose; near observed
+    points that have no mesh."""
+    down = np.diag([1.0, -1.0, -1.0, 1.0])
+    down[:3, 3] = [0.5, 0.0, 0.2]
+    grasp = Grasp(down, 0.02, np.zeros((2, 3)), 1.0)
+    bar = trimesh.creation.box((0.1, 0.02, 0.02))
+    bar.apply_translation([0.5, 0.0, 0.01])
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    box.apply_translation([0.5, 0.3, 0.25])  # 30 cm to the left, 20–30 cm up
+    target = trimesh.creation.box((0.05, 0.05, 0.05))
+    target.apply_translation([0.5, -0.3, 0.125])
+    cloud = np.array([[0.75, 0.0, 0.21], [0.9, 0.0, 0.21]])  # in the bar moved 25 cm on; 10 cm beyond
+    up, left = translation([0.0, 0.0, 0.2]), translation([0.0, 0.3, 0.22])
+    at_target = translation([0.0, -0.3, 0.11])
+    moves = {
+        0: [("pre-pound", up), ("pound", up)],
+        1: [("pre-pound", up), ("pound", left)],
+        2: [("pre-pound", at_target), ("pound", up)],
+        3: [("pre-pound", up), ("pound", at_target)],
+        4: [("pre-pound", translation([0.25, 0.0, 0.2]))],  # the bar's far end at the point
+    }
+    clear = ToolClearance(bar, target, [box], cloud)
+    screen = PairScreen(lambda v: moves[v], np.asarray(bar.vertices), ik=None, clearance=clear)
+    assert all(screen.motions(v) is not None for v in moves)
+    assert screen(grasp, 0) is None
+    assert screen(grasp, 1) == ("pound", "the carried tool would hit obstacle0")
+    assert screen(grasp, 2) == ("pre-pound", "the carried tool would hit the target before the interaction")
+    assert screen(grasp, 3) is None  # the interaction touches the target by definition
+    step, why = screen(grasp, 4)
+    assert step == "pre-pound" and "of the point cloud" in why
+    # Without a clearance the same pairs pass: the screen is what rejects them.
+    bare = PairScreen(lambda v: moves[v], np.asarray(bar.vertices), ik=None)
+    assert all(bare.motions(v) is not None and bare(grasp, v) is None for v in (1, 2, 4))
+    # A point 4 mm from the bar's end is in its way, one 6 mm from it is not (margin 5 mm).
+    near = ToolClearance(bar, None, [], np.array([[0.804, 0.0, 0.21]]))
+    assert near(translation([0.25, 0.0, 0.2]), True) is not None
+    assert (
+        ToolClearance(bar, None, [], np.array([[0.806, 0.0, 0.21]]))(translation([0.25, 0.0, 0.2]), True)
+        is None
+    )

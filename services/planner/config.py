@@ -20,6 +20,13 @@ class KeyPoseSettings(BaseSettings):
     )
     cut_offset: float = Field(0.05, gt=0, description="pre-cut gap between the blade and the target")
     cut_depth: float = Field(0.03, gt=0, description="post-cut penetration of the tool into the target")
+    cut_span_fraction: float = Field(
+        0.7,
+        gt=0,
+        le=1,
+        description="a pitched blade cuts deeper, until the part of it inside the target spans this share of "
+        "the shorter of the target's and the blade's horizontal extent along the blade",
+    )
     cut_pitches_deg: tuple[float, ...] = Field(
         (0.0, 20.0),
         description="blade pitches tried, handle side up (degrees; later variants): a level spatula blade "

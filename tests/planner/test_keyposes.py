@@ -4,7 +4,7 @@ import pytest
 from services.common.errors import InvalidInputError
 from services.planner.config import KeyPoseSettings
 from services.planner.skills import RegionGeometry, key_poses
-from services.planner.skills.cut import cutting_vector
+from services.planner.skills.cut import PITCH_BLOCK, cutting_vector, span_depth
 from services.planner.skills.lift import insertion_vector, socket_vector
 
 S = KeyPoseSettings()
@@ -61,6 +61,41 @@ def test_cut_regions_are_apart_before_and_intersect_after(region):
         < np.linalg.norm(xy - xy.mean(0), axis=1).max()
     )
     assert inside.any() and (post.points[inside] @ nB < top).any()
+
+
+def test_a_pitched_blade_cuts_until_it_spans_most_of_the_target():
+    """A 16 cm blade edge pitched 20° enters tip first: inside a 20 cm target it spans d / tan 20° at
+    depth d, so 70 % of its length needs d = 0.112 · tan 20°. Level, any depth spans it all; the cap
+    holds."""
+    up = np.array([0.0, 0.0, 1.0])
+    t = np.linspace(0.0, 0.16, 161)
+    edge = np.stack([t, np.zeros_like(t), t * np.tan(np.radians(20.0))], axis=1)
+    cake = np.stack([np.linspace(-0.1, 0.1, 50), np.zeros(50), np.zeros(50)], axis=1)
+    need = 0.7 * 0.16 * np.tan(np.radians(20.0))
+    assert span_depth(edge, cake, up, 0.7, 0.03, 0.1) == pytest.approx(need, abs=0.001)
+    assert span_depth(edge, cake, up, 0.7, 0.03, 0.035) == pytest.approx(0.035)  # capped
+    assert span_depth(edge, cake, up, 0.7, 0.05, 0.1) == pytest.approx(0.05)  # already deep enough
+    level = edge * [1.0, 1.0, 0.0]
+    assert span_depth(level, cake, up, 0.7, 0.03, 0.1) == pytest.approx(0.03)
+
+
+def test_a_pitched_cut_goes_deeper_and_stays_above_the_table(region):
+    tool = region("knife", "blade", at=(0.4, 0.25), yaw=-0.3)
+    grasp = region("knife", "handle", at=(0.4, 0.25), yaw=-0.3)
+    target = region("cake", "frosting", at=(0.6, 0.0))
+    level = key_poses("cut", grasp, tool, target, S, 0)
+    pitched = key_poses("cut", grasp, tool, target, S, PITCH_BLOCK)
+    assert level.poses[1].constraint["depth"] <= S.cut_depth
+    post = tool.transformed(pitched.poses[1].M)
+    top = target.points[:, 2].max()
+    assert pitched.poses[1].constraint["depth"] > level.poses[1].constraint["depth"] + 0.005
+    assert post.points[:, 2].min() >= S.table_z + 0.01 - MM  # the tip stays a centimetre off the table
+    inside = post.points[post.points[:, 2] < top]
+    long = np.linalg.svd(post.points[:, :2] - post.points[:, :2].mean(0))[2][0]
+    span = np.ptp(inside[:, :2] @ long) / min(
+        np.ptp(post.points[:, :2] @ long), np.ptp(target.points[:, :2] @ long)
+    )
+    assert span >= min(S.cut_span_fraction, 0.6) - 0.02
 
 
 def test_lift_insertion_follows_the_socket(region):

@@ -82,6 +82,31 @@ def handle_clearance_shift(
     return float(max(0.0, need.max())) if len(need) else 0.0
 
 
+def span_depth(
+    blade: np.ndarray, target: np.ndarray, normal: np.ndarray, fraction: float, depth: float, cap: float
+) -> float:
+    """The post-cut depth (m) below the target's top at which the blade's points under the top span
+    ``fraction`` of the shorter of the target's and the blade's extent along the blade's long axis in the
+    plane ⟂ ``normal`` — never less than ``depth``, never more than ``cap`` (when ``cap`` < ``depth``:
+    ``depth``). A level blade spans its whole length at any depth (``depth`` is returned); a pitched one
+    enters tip first and spans depth / tan(pitch). ``blade`` (N, 3): the function part at the cutting
+    orientation (any offset); ``target`` (M, 3): the target region; world frame, metres."""
+    h = blade @ normal
+    flat = blade - np.outer(h, normal)
+    c = flat - flat.mean(axis=0)
+    long = np.linalg.svd(c, full_matrices=False)[2][0] if len(c) >= 3 else np.zeros(3)
+    if np.linalg.norm(long) < 1e-9:
+        return depth
+    a = blade @ long
+    want = fraction * min(float(np.ptp(a)), float(np.ptp(target @ long)))
+    rise = h - h.min()  # each point's height above the blade's lowest point
+    order = np.argsort(rise, kind="stable")
+    lo, hi = np.minimum.accumulate(a[order]), np.maximum.accumulate(a[order])
+    k = int(np.searchsorted(hi - lo >= want, True)) if np.any(hi - lo >= want) else len(order) - 1
+    need = float(rise[order][k])
+    return max(depth, min(need, cap)) if need > depth else depth
+
+
 def cut(
     tool_fn: RegionGeometry,
     target_fn: RegionGeometry,
@@ -109,6 +134,11 @@ def cut(
     low = float((((tool_fn.points - o) @ R.T) @ nB).min())
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB
     depth = min(s.cut_depth, 0.7 * float(np.ptp((tool_fn.points - o) @ v)))
+    if pitch and nB[2] > 0.7:  # tip first from above: deeper, until the blade inside spans most of it
+        height = top - s.table_z * float(nB[2])  # the target's top above the table, along its normal
+        rest = 0.7 * float(np.ptp(((tool_fn.points - o) @ R.T) @ nB))  # the blade, not what holds it
+        blade = (tool_fn.points - o) @ R.T
+        depth = span_depth(blade, target_fn.points, nB, s.cut_span_fraction, depth, min(height - 0.01, rest))
     if grasp is not None:  # slide along the blade so the grasp (the hand) is beyond the target's rim
         g = R @ (grasp.centroid - o)
         g_h = g - (g @ nB) * nB

@@ -87,6 +87,11 @@ class MotionSettings:
     max_attempts: int = 40  # pairs motion-planned (RRT); pairs the cheap screen rejects do not count
     variants: int = 48  # key-pose variants per grasp in the pair grid (repeats are skipped)
     seed: int = 0  # mplib / OMPL global seed: the same request plans the same trajectory
+    # On the way from the retreat to the pre-pose the carried tool is planned grown by this much (m): RRT
+    # paths graze what they avoid (measured 0.6 mm from a bowl), and a reconstructed tool or target is a
+    # few mm off the real one (a pipeline pour knocked its bowl 9 cm on the way to the pre-pour pose).
+    # Under the 5 mm a sweep keeps off the table at its pre-pose. 0: the mesh as it is.
+    tool_margin: float = 0.004
 
 
 class FeasibilitySettings(BaseSettings):

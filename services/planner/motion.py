@@ -331,15 +331,21 @@ class PandaPlanner:
             + [("target", target)]
             + [(f"obstacle{i}", m) for i, m in enumerate(obstacles)]
         ):
-            pl.planning_world.add_object(
-                fcl.FCLObject(name, Pose(), [fcl.CollisionObject(_bvh(mesh))], [Pose()])
-            )
+            pl.planning_world.add_object(self._fcl_object(name, mesh))
         if point_cloud is not None and len(point_cloud):
             pl.update_point_cloud(np.asarray(point_cloud, dtype=np.float64), resolution=0.01)
         # The robot base stands on the table: never a collision.
         acm = pl.planning_world.get_allowed_collision_matrix()
         acm.set_entry("table", "panda_link0", True)
         return pl
+
+    @staticmethod
+    def _fcl_object(name: str, mesh: trimesh.Trimesh):
+        """A world-frame mesh as an mplib collision object (identity pose)."""
+        import mplib.collision_detection.fcl as fcl
+        from mplib import Pose
+
+        return fcl.FCLObject(name, Pose(), [fcl.CollisionObject(_bvh(mesh))], [Pose()])
 
     def plan(
         self,
@@ -494,12 +500,34 @@ class PandaPlanner:
         up[2, 3] += cfg.retreat_height
         if (err := go("retreat", up, straight=True)) is not None:
             return {"step": "retreat", "reason": err}
+
+        def carry(mesh: trimesh.Trimesh) -> None:
+            """Attach ``mesh`` as the tool, held as grasped."""
+            pw = pl.planning_world
+            pw.detach_object("tool", True)
+            pw.add_object(self._fcl_object("tool", mesh))
+            pw.set_qpos(art, cur[:7])
+            pw.attach_object(
+                "tool", art, pl.move_group_link_id, _pose(np.linalg.inv(grasp.T_world_ee)), HAND_LINKS
+            )
+
         for k, (name, T) in enumerate(ee):
+            if cfg.tool_margin > 0 and k == 0:  # the transfer to the pre-pose: with a margin
+                carry(grown(tool, cfg.tool_margin))
+            if cfg.tool_margin > 0 and k == 1:  # contact motions: the tool as it is
+                carry(tool)
             if k == 1:  # from the pre-pose on, the tool interacts with the target
                 acm.set_entry("tool", "target", True)
             if (err := go(name, T, straight=k > 0, on_line=k > 0)) is not None:
                 return {"step": name, "reason": err}
         return _concat(pieces, cfg.time_step)
+
+
+def grown(mesh: trimesh.Trimesh, margin: float) -> trimesh.Trimesh:
+    """``mesh`` with every vertex moved ``margin`` m along its outward vertex normal (same faces): a
+    surface about ``margin`` outside the original, for clearance in collision checks."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    return trimesh.Trimesh(v + margin * np.asarray(mesh.vertex_normals), mesh.faces, process=False)
 
 
 def off_screw_path(poses: Sequence[np.ndarray], T0: np.ndarray, T1: np.ndarray) -> tuple[float, float]:

@@ -90,7 +90,8 @@ class MotionSettings:
     # On the way from the retreat to the pre-pose the carried tool is planned grown by this much (m): RRT
     # paths graze what they avoid (measured 0.6 mm from a bowl), and a reconstructed tool or target is a
     # few mm off the real one (a pipeline pour knocked its bowl 9 cm on the way to the pre-pour pose).
-    # Under the 5 mm a sweep keeps off the table at its pre-pose. 0: the mesh as it is.
+    # Under the 5 mm a sweep keeps off the table at its pre-pose; a pre-pose nearer something than that is
+    # planned to with the tool as it is. 0: the mesh as it is.
     tool_margin: float = 0.004
 
 

@@ -403,7 +403,13 @@ class PandaPlanner:
             import mplib
 
             mplib.set_global_seed(cfg.seed + attempt)
-            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
+            res = self._attempt(
+                q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, cfg.tool_margin
+            )
+            if isinstance(res, dict) and cfg.tool_margin > 0 and res["step"] == ee[0][0]:
+                # The pre-pose itself is nearer something than the margin: plan as without one.
+                mplib.set_global_seed(cfg.seed + attempt)
+                res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
             if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
                 res = {"step": "re-check", "reason": why}
             if isinstance(res, Trajectory):
@@ -428,8 +434,10 @@ class PandaPlanner:
         )
 
     def _attempt(
-        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0
+        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0, margin=0.0
     ) -> Trajectory | dict:
+        """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; the tool carried to
+        the first key pose grown by ``margin`` m (:func:`grown`). A trajectory, or the failed step."""
         cfg = self.cfg
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
@@ -512,9 +520,9 @@ class PandaPlanner:
             )
 
         for k, (name, T) in enumerate(ee):
-            if cfg.tool_margin > 0 and k == 0:  # the transfer to the pre-pose: with a margin
-                carry(grown(tool, cfg.tool_margin))
-            if cfg.tool_margin > 0 and k == 1:  # contact motions: the tool as it is
+            if margin > 0 and k == 0:  # the transfer to the pre-pose: with a margin
+                carry(grown(tool, margin))
+            if margin > 0 and k == 1:  # contact motions: the tool as it is
                 carry(tool)
             if k == 1:  # from the pre-pose on, the tool interacts with the target
                 acm.set_entry("tool", "target", True)
@@ -524,10 +532,17 @@ class PandaPlanner:
 
 
 def grown(mesh: trimesh.Trimesh, margin: float) -> trimesh.Trimesh:
-    """``mesh`` with every vertex moved ``margin`` m along its outward vertex normal (same faces): a
-    surface about ``margin`` outside the original, for clearance in collision checks."""
+    """``mesh`` with every face about ``margin`` m further out (same faces): each vertex moves along its
+    normal far enough that every face around it moves ``margin`` along its own normal (a box corner
+    √3·margin, a sphere's vertex margin; at most 3·margin), for clearance in collision checks."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
-    return trimesh.Trimesh(v + margin * np.asarray(mesh.vertex_normals), mesh.faces, process=False)
+    n = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    vf = np.asarray(mesh.vertex_faces)
+    fn = np.asarray(mesh.face_normals, dtype=np.float64)
+    dots = np.einsum("vkd,vd->vk", fn[np.maximum(vf, 0)], n)
+    least = np.where(vf >= 0, dots, np.inf).min(axis=1)
+    scale = 1.0 / np.clip(np.where(np.isfinite(least), least, 1.0), 1.0 / 3.0, 1.0)
+    return trimesh.Trimesh(v + (margin * scale)[:, None] * n, mesh.faces, process=False)
 
 
 def off_screw_path(poses: Sequence[np.ndarray], T0: np.ndarray, T1: np.ndarray) -> tuple[float, float]:

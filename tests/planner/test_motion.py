@@ -5,8 +5,9 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.robot import HOME
 from services.planner.check import PandaModel, check_trajectory, pose_error
+from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
-from services.planner.motion import PairScreen, ToolClearance, off_screw_path, pair_order
+from services.planner.motion import PairScreen, ToolClearance, grown, off_screw_path, pair_order
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.objects import build_object
@@ -208,3 +209,49 @@ def test_the_pair_screen_rejects_a_carried_tool_that_would_hit_the_scene():
         ToolClearance(bar, None, [], np.array([[0.806, 0.0, 0.21]]))(translation([0.25, 0.0, 0.2]), True)
         is None
     )
+
+
+def test_grown_moves_the_surface_out_by_the_margin():
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    big = grown(ball, 0.004)
+    np.testing.assert_allclose(np.linalg.norm(big.vertices, axis=1), 0.054, atol=5e-5)  # faces: 4 mm out
+    np.testing.assert_array_equal(big.faces, ball.faces)
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
+    np.testing.assert_allclose(grown(box, 0.004).bounds, box.bounds + [[-0.004] * 3, [0.004] * 3], atol=1e-9)
+
+
+def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
+    """The pre-pose holds the hammer 6 mm over a box: carried with a 4 mm margin, the path keeps 4 mm from
+    the box; with a 1 cm margin the pre-pose is planned to with the tool as it is (no plan otherwise)."""
+    from services.planner.grasps import AntipodalSampler
+    from services.planner.motion import PandaPlanner
+
+    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
+    tm_, tool = _placed(tc, tat, tyaw)
+    _, target = _placed(gc, gat)
+    g = _region(tm_, tool, gp)
+    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    up = translation([0.0, -0.25, 0.2])  # 25 cm to the right, 20 cm up
+    (x0, y0, z0), (x1, y1, _) = tool.bounds
+    box = trimesh.creation.box((x1 - x0, y1 - y0, 0.05))
+    box.apply_translation([(x0 + x1) / 2, (y0 + y1) / 2 - 0.25, z0 + 0.2 - 0.006 - 0.025])
+    moves = [("pre-pound", up), ("pound", translation([0.0, -0.25, 0.22]))]
+    out = {}
+    for m in (0.004, 0.01):
+        cfg = MotionSettings(tool_margin=m, variants=1, max_attempts=3, timeout=20.0)
+        out[m] = PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves, [box])
+    assert out[0.004].success and out[0.01].success
+    model = PandaModel()
+    cm = trimesh.collision.CollisionManager()
+    cm.add_object("box", box)
+    for m, res in out.items():
+        name, a, b = res.trajectory.segments[3]
+        assert name == "pre-pound"
+        T_hand_tool = np.linalg.inv(res.grasp.T_world_ee)
+        gaps = [
+            cm.min_distance_single(tool, transform=model.fk(q)["panda_hand"] @ T_hand_tool)
+            for q in res.trajectory.positions[a:b]
+        ]
+        assert gaps[-1] == pytest.approx(0.006, abs=0.001)  # the pre-pose, 6 mm over the box
+        if m == 0.004:
+            assert min(gaps) >= 0.004 - 0.0005  # never nearer on the way than the margin

@@ -383,6 +383,7 @@ class PandaPlanner:
         ik = IKScreen(self.world(None, target, obstacles, point_cloud, table, table_z), q, seed=cfg.seed)
         clear = ToolClearance(tool, target, obstacles, point_cloud)
         screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear)
+        carried = grown(tool, cfg.tool_margin) if cfg.tool_margin > 0 else None  # once for every pair
         order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
 
         def result(ok: bool, *extra) -> MotionResult:
@@ -403,10 +404,8 @@ class PandaPlanner:
             import mplib
 
             mplib.set_global_seed(cfg.seed + attempt)
-            res = self._attempt(
-                q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, cfg.tool_margin
-            )
-            if isinstance(res, dict) and cfg.tool_margin > 0 and res["step"] == ee[0][0]:
+            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried)
+            if isinstance(res, dict) and carried is not None and res["step"] == ee[0][0]:
                 # The pre-pose itself is nearer something than the margin: plan as without one.
                 mplib.set_global_seed(cfg.seed + attempt)
                 res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
@@ -434,10 +433,11 @@ class PandaPlanner:
         )
 
     def _attempt(
-        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0, margin=0.0
+        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0, carried=None
     ) -> Trajectory | dict:
-        """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; the tool carried to
-        the first key pose grown by ``margin`` m (:func:`grown`). A trajectory, or the failed step."""
+        """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; to the first key pose
+        the hand carries ``carried`` (the tool :func:`grown` by the margin; None: the tool itself). A
+        trajectory, or the failed step."""
         cfg = self.cfg
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
@@ -520,9 +520,9 @@ class PandaPlanner:
             )
 
         for k, (name, T) in enumerate(ee):
-            if margin > 0 and k == 0:  # the transfer to the pre-pose: with a margin
-                carry(grown(tool, margin))
-            if margin > 0 and k == 1:  # contact motions: the tool as it is
+            if carried is not None and k == 0:  # the transfer to the pre-pose: with a margin
+                carry(carried)
+            if carried is not None and k == 1:  # contact motions: the tool as it is
                 carry(tool)
             if k == 1:  # from the pre-pose on, the tool interacts with the target
                 acm.set_entry("tool", "target", True)

@@ -102,9 +102,9 @@ def span_depth(
     rise = h - h.min()  # each point's height above the blade's lowest point
     order = np.argsort(rise, kind="stable")
     lo, hi = np.minimum.accumulate(a[order]), np.maximum.accumulate(a[order])
-    k = int(np.searchsorted(hi - lo >= want, True)) if np.any(hi - lo >= want) else len(order) - 1
-    need = float(rise[order][k])
-    return max(depth, min(need, cap)) if need > depth else depth
+    reached = hi - lo >= want
+    k = int(np.argmax(reached)) if reached.any() else len(order) - 1
+    return max(depth, min(float(rise[order][k]), cap))
 
 
 def cut(
@@ -131,13 +131,13 @@ def cut(
             turns = [about(axis, a) @ R for a in (pitch, -pitch)]
             R = max(turns, key=lambda Rp: float((Rp @ (grasp.centroid - o)) @ nB))
     top = float((target_fn.points @ nB).max())
-    low = float((((tool_fn.points - o) @ R.T) @ nB).min())
+    blade = (tool_fn.points - o) @ R.T  # the function part at the cutting orientation, about o
+    low = float((blade @ nB).min())
     base = target_fn.centroid - (target_fn.centroid @ nB) * nB
     depth = min(s.cut_depth, 0.7 * float(np.ptp((tool_fn.points - o) @ v)))
     if pitch and nB[2] > 0.7:  # tip first from above: deeper, until the blade inside spans most of it
         height = top - s.table_z * float(nB[2])  # the target's top above the table, along its normal
-        rest = 0.7 * float(np.ptp(((tool_fn.points - o) @ R.T) @ nB))  # the blade, not what holds it
-        blade = (tool_fn.points - o) @ R.T
+        rest = 0.7 * float(np.ptp(blade @ nB))  # the blade, not what holds it
         depth = span_depth(blade, target_fn.points, nB, s.cut_span_fraction, depth, min(height - 0.01, rest))
     if grasp is not None:  # slide along the blade so the grasp (the hand) is beyond the target's rim
         g = R @ (grasp.centroid - o)

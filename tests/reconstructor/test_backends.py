@@ -103,3 +103,49 @@ def test_classical_mesh_covers_the_observed_surface_and_reaches_the_table(observ
 def test_reconstruction_rejects_a_mesh_without_faces():
     with pytest.raises(InvalidInputError, match="faces"):
         Reconstruction(np.zeros((3, 3)), np.zeros((0, 3), int), "x")
+
+
+def _bridge_view(elevation_deg: float):
+    """A bar 20 cm long, 2 cm square, on two 2 cm posts, its underside 6 cm over a table at z = 0, seen
+    from the side at ``elevation_deg``; returns (point map, bridge mask, intrinsics, T_world_camera)."""
+    from services.common.camera import Intrinsics, look_at
+    from services.common.render import RaycastRenderer, RenderMesh
+
+    table = trimesh.creation.box((1.0, 1.0, 0.02))
+    table.apply_translation([0, 0, -0.01])
+    parts = [
+        trimesh.creation.box((0.2, 0.02, 0.02)),
+        *(trimesh.creation.box((0.02, 0.02, 0.06)) for _ in "ab"),
+    ]
+    parts[0].apply_translation([0, 0, 0.07])
+    parts[1].apply_translation([-0.09, 0, 0.03])
+    parts[2].apply_translation([0.09, 0, 0.03])
+    bridge = trimesh.util.concatenate(parts)
+    el = np.radians(elevation_deg)
+    T = look_at(np.array([0.0, -0.6 * np.cos(el), 0.6 * np.sin(el)]), np.array([0.0, 0.0, 0.04]))
+    K = Intrinsics(fx=500, fy=500, cx=160, cy=120, width=320, height=240)
+    r = RaycastRenderer(
+        [RenderMesh(table.vertices, table.faces, 0), RenderMesh(bridge.vertices, bridge.faces, 1)]
+    )
+    obs = r.render(K, [T])
+    return point_map(obs.depth[0], K), obs.instance[0] == 1, K, T
+
+
+def test_classical_carves_the_space_the_camera_sees_under_a_bridge():
+    pm, mask, K, T = _bridge_view(40.0)
+
+    def under_bar(rec):  # vertices in the empty box under the bar that the camera sees past the bar
+        w = rec.vertices @ T[:3, :3].T + T[:3, 3]
+        inside = (np.abs(w[:, 0]) < 0.06) & (np.abs(w[:, 1]) < 0.01) & (w[:, 2] > 0.01) & (w[:, 2] < 0.035)
+        return int(inside.sum())
+
+    filled = ClassicalReconstructor(carve_margin=np.inf).reconstruct(pm, pm, mask, K)
+    carved = ClassicalReconstructor().reconstruct(pm, pm, mask, K)
+    assert under_bar(filled) > 20  # extrusion alone fills the opening down to the table
+    assert under_bar(carved) == 0 and carved.metadata["carved_points"] > 0
+    # What the camera saw stays: every observed bridge point is on the carved mesh.
+    pts = pm[mask]
+    _, d, _ = trimesh.proximity.closest_point(
+        trimesh.Trimesh(carved.vertices, carved.faces, process=False), pts[::5]
+    )
+    assert np.median(d) < 0.003 and np.percentile(d, 95) < 0.006

@@ -3,11 +3,14 @@
 
 Method: the table (support plane) is fitted by RANSAC to the observed points in a ring around the
 mask; every observed point of the object is extruded down to that plane (columns of points every
-``layer`` metres), and an alpha shape of the union (open3d) gives the mesh. This recovers what a
-single view implies for a tabletop object — its visible surface, and vertical walls under it —
-and nothing more: the far side of an object is a straight extrusion of its visible silhouette,
-concavities open away from the camera are filled, overhangs (handles seen from above) become solid
-down to the table, and thin parts under the alpha radius may break up. Without a support plane
+``layer`` metres); the column points the depth image sees through are carved away (free-space
+carving: a point in front of what the camera saw along its ray, by more than ``carve_margin``, lies in
+seen empty space); an alpha shape of what remains (open3d) gives the mesh. This recovers what a single
+view implies for a tabletop object — its visible surface, and solid under it wherever the camera could
+not see — and nothing more: the far side of an object is a straight extrusion of its visible
+silhouette, concavities open away from the camera are filled, overhangs stay solid down to the table
+where the camera cannot see under them (a handle's opening seen edge-on), and thin parts under the
+alpha radius may break up. Without a support plane
 (fewer than ``min_ring_points`` table points), the visible points alone are meshed.
 """
 
@@ -41,9 +44,33 @@ class ClassicalReconstructor:
         layer: float = 0.004,
         ring_px: tuple[int, int] = (4, 16),
         min_ring_points: int = 60,
+        carve_margin: float = 0.005,
+        carve_px: int = 1,
     ) -> None:
         self.voxel, self.alpha_voxels, self.layer = voxel, alpha_voxels, layer
         self.ring_px, self.min_ring_points = ring_px, min_ring_points
+        self.carve_margin, self.carve_px = carve_margin, carve_px
+
+    def seen_free(self, points: np.ndarray, point_map: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+        """(N,) bool: True for points (N, 3, camera frame, m) the depth image shows to be empty space: each
+        lies more than ``carve_margin`` in front of the nearest depth the camera saw within ``carve_px``
+        pixels of its projection (the nearest, so an object's silhouette edge is never carved). Pixels
+        without depth and points outside the image count as unseen (kept)."""
+        P = np.asarray(points, dtype=np.float64)
+        z = point_map[..., 2].astype(np.float64)
+        z = np.where(np.isfinite(z), z, -np.inf)  # no depth: never evidence of free space
+        if self.carve_px > 0:
+            z = ndimage.minimum_filter(z, size=2 * self.carve_px + 1, mode="nearest")
+        free = np.zeros(len(P), bool)
+        front = P[:, 2] > 1e-6
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.round(intrinsics.fx * P[:, 0] / P[:, 2] + intrinsics.cx)
+            v = np.round(intrinsics.fy * P[:, 1] / P[:, 2] + intrinsics.cy)
+        ok = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+        idx = np.flatnonzero(ok)
+        seen = z[v[idx].astype(int), u[idx].astype(int)]
+        free[idx] = seen > P[idx, 2] + self.carve_margin
+        return free
 
     def support_plane(self, point_map: np.ndarray, mask: np.ndarray, seed: int) -> np.ndarray | None:
         """(4,) plane (n, d) with n·x + d = 0, n unit and pointing towards the camera; None if not found."""
@@ -89,6 +116,11 @@ class ClassicalReconstructor:
                 sel = h * f <= h  # every point: columns of equal relative spacing
                 cloud.append(pts[sel] - (h[sel] * f)[:, None] * n)
         allp = np.concatenate(cloud)
+        carved = 0
+        if len(cloud) > 1:  # the observed points themselves are never in front of what was seen
+            free = self.seen_free(allp, pm, intrinsics)
+            carved = int(free.sum())
+            allp = allp[~free]
         # Voxel grows with the object so a book costs about what a spoon does (≈ 4–8k points).
         diag = float(np.linalg.norm(allp.max(0) - allp.min(0)))
         voxel = max(self.voxel, diag / 70.0)
@@ -105,7 +137,7 @@ class ClassicalReconstructor:
                 mesh = None
             finally:
                 o3d.utility.set_verbosity_level(level)
-        method = "alpha shape of the observed points extruded to the support plane"
+        method = "alpha shape of the observed points extruded to the support plane, seen free space carved"
         if mesh is None or len(mesh.triangles) == 0:
             hull = ConvexHull(np.asarray(pcd.points))
             V, F = np.asarray(pcd.points), hull.simplices
@@ -119,6 +151,7 @@ class ClassicalReconstructor:
             "method": method,
             "support_plane": None if plane is None else plane.tolist(),
             "observed_points": len(pts),
+            "carved_points": carved,
             "voxel": voxel,
         }
         return Reconstruction(V, F, self.name, meta)

@@ -43,7 +43,19 @@ class KeyPoseSettings(BaseSettings):
         le=0.5,
         description="the table top's height in the base frame, m (the request's robot.table)",
     )
-    sweep_distance: float = Field(0.15, gt=0, description="post-sweep motion along the sweep direction")
+    sweep_distance: float = Field(
+        0.15,
+        gt=0,
+        description="how far the target is pushed along the sweep direction (the tool also closes the "
+        "pre-sweep gap; a target that rolls: how far the tool moves, its roll after release closing the gap)",
+    )
+    roll_plane_fraction: float = Field(
+        0.28,
+        gt=0,
+        lt=1,
+        description="a target rolls when fewer of its upper half's points lie on one plane (2 mm) than this "
+        "share (measured on the classical reconstruction: balls 0.16-0.23, blocks and sponges 0.32-0.63)",
+    )
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"

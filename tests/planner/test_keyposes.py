@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import trimesh
 
 from services.common.errors import InvalidInputError
 from services.planner.config import KeyPoseSettings
@@ -149,6 +150,40 @@ def test_sweep_pushes_along_the_direction(region):
     face = np.array(plan.poses[0].constraint["tool_face_normal"])
     assert _angle(plan.poses[0].M[:3, :3] @ face, -ns) < DEG
     assert abs(((pre.points - p) @ ns).min() - S.sweep_offset) < MM
+    # A block slides: the tool closes the gap, then pushes it the whole distance.
+    travel = S.sweep_distance + S.sweep_offset / float(-(ns @ d))
+    np.testing.assert_allclose(plan.poses[1].M[:3, 3] - plan.poses[0].M[:3, 3], travel * d, atol=1e-9)
+    assert plan.vectors["target_rolls"] is False
+
+
+def test_a_ball_rolls_and_a_block_or_a_sponge_does_not():
+    from services.planner.skills.sweep import rolls
+
+    ball = trimesh.creation.icosphere(3, radius=0.03)
+    ball.apply_translation([0.5, 0.0, 0.03])
+    block = trimesh.creation.box((0.05, 0.045, 0.045))
+    block.apply_translation([0.5, 0.0, 0.0225])
+    block.apply_transform(trimesh.transformations.rotation_matrix(0.4, [0, 0, 1], [0.5, 0.0, 0.0]))
+    sponge = trimesh.creation.box((0.11, 0.07, 0.03))
+    sponge.apply_translation([0.5, 0.0, 0.015])
+    assert rolls(ball, S)
+    assert not rolls(block, S) and not rolls(sponge, S) and not rolls(None, S)
+    # A ball half buried in a slab (a reconstruction filled down to the table) is still round on top.
+    slab = trimesh.creation.cylinder(0.03, 0.028, sections=48)
+    slab.apply_translation([0.5, 0.0, 0.014])
+    filled = trimesh.util.concatenate([ball, slab])
+    assert rolls(filled, S)
+
+
+def test_a_rolling_target_is_pushed_by_the_distance_only(region):
+    tool = region("broom", "bristles", at=(0.4, -0.3), yaw=np.pi / 2)
+    grasp = region("broom", "handle", at=(0.4, -0.3), yaw=np.pi / 2)
+    target = region("block", "block", at=(0.55, 0.0))
+    ball = trimesh.creation.icosphere(3, radius=0.03)
+    ball.apply_translation(np.r_[target.centroid[:2], 0.03])
+    d = np.array([0.0, 1.0, 0.0])
+    plan = key_poses("sweep", grasp, tool, target, S, sweep_direction=d, target_mesh=ball)
+    assert plan.vectors["target_rolls"] is True
     np.testing.assert_allclose(
         plan.poses[1].M[:3, 3] - plan.poses[0].M[:3, 3], S.sweep_distance * d, atol=1e-9
     )

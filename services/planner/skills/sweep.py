@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 
 from services.common.errors import InvalidInputError
+from services.common.geometry import sample_surface
 from services.planner.config import KeyPoseSettings
 from services.planner.skills import skill
 from services.planner.skills.base import (
@@ -57,6 +59,35 @@ def clearance_lift(
     return float(max(0.0, need.max()))
 
 
+def rolls(target: trimesh.Trimesh | None, s: KeyPoseSettings, n: int = 2000) -> bool:
+    """Whether the target (world-frame mesh) would roll when pushed: its upper half (above the middle of
+    its height) is round, i.e. fewer than ``roll_plane_fraction`` of ``n`` area-uniform surface samples there
+    lie within 2 mm of their best plane (RANSAC, seeded) and a sphere fits them to within 15 % of its
+    radius. A block's or a sponge's top face holds a third or more of them; a ball's best plane a fifth.
+    False without a mesh."""
+    if target is None or len(target.faces) == 0 or target.area <= 0:
+        return False
+    import open3d as o3d
+
+    p, _ = sample_surface(np.asarray(target.vertices), np.asarray(target.faces), n, seed=0)
+    z = p[:, 2]
+    lo = float(np.percentile(z, 1))
+    up = p[z > lo + 0.5 * (float(z.max()) - lo)]
+    if len(up) < 50:
+        return False
+    o3d.utility.random.seed(0)
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(up))
+    _, inliers = pc.segment_plane(distance_threshold=0.002, ransac_n=3, num_iterations=300)
+    if len(inliers) >= s.roll_plane_fraction * len(up):
+        return False
+    A = np.c_[2 * up, np.ones(len(up))]
+    x, *_ = np.linalg.lstsq(A, (up**2).sum(axis=1), rcond=None)
+    c = x[:3]
+    r = float(np.sqrt(max(x[3] + c @ c, 1e-12)))
+    rms = float(np.sqrt(np.mean((np.linalg.norm(up - c, axis=1) - r) ** 2)))
+    return rms < 0.15 * r
+
+
 def sweep_normal(
     target_fn: RegionGeometry, direction: np.ndarray, variant: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -78,21 +109,26 @@ def sweep(
     grasp: RegionGeometry | None = None,
     tool_points: np.ndarray | None = None,
     obstacle_points: np.ndarray | None = None,
+    target_mesh: trimesh.Trimesh | None = None,
 ) -> KeyPosePlan:
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
-    post-sweep: ``sweep_distance`` along the (horizontal) sweep direction. Default direction: the robot's
-    left (+y). With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table
-    by ``table_clearance``.
+    post-sweep: along the (horizontal) sweep direction, far enough that the target moves ``sweep_distance``
+    (the gap closed first, then the push), or only ``sweep_distance`` for a target that :func:`rolls`
+    (``target_mesh``, world), which runs on after the tool stops. Default direction: the robot's left (+y).
+    With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table by
+    ``table_clearance``.
 
     A variant whose function part would pass over the target (its lowest point in the target's top quarter
     or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
     does not; when none does, the variant is kept as it is."""
-    first = _sweep_once(tool_fn, target_fn, s, direction, variant, grasp, tool_points, obstacle_points)
+    roll = rolls(target_mesh, s)
+    args = (grasp, tool_points, obstacle_points, roll)
+    first = _sweep_once(tool_fn, target_fn, s, direction, variant, *args)
     plan = first
     for k in range(1, 8):
         if plan.vectors["reaches_target"]:
             return plan
-        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, grasp, tool_points, obstacle_points)
+        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, *args)
     return plan if plan.vectors["reaches_target"] else first
 
 
@@ -105,6 +141,7 @@ def _sweep_once(
     grasp: RegionGeometry | None,
     tool_points: np.ndarray | None,
     obstacle_points: np.ndarray | None = None,
+    roll: bool = False,
 ) -> KeyPosePlan:
     d = np.asarray(direction, dtype=np.float64) * [1.0, 1.0, 0.0]
     if np.linalg.norm(d) < 1e-9:
@@ -138,7 +175,11 @@ def _sweep_once(
         )
         if up > 0 and reaches(raised := shift(pre, up * UP)):
             pre, lifted = raised, True
-    post = shift(pre, s.sweep_distance * d)
+    # The tool's nearest point is ``sweep_offset`` from the target along ns; moving along d it closes on
+    # the target at -ns·d of its speed (taken as at least a half: a glancing face is not trusted further).
+    gap = s.sweep_offset / max(0.5, float(-(ns @ d)))
+    travel = s.sweep_distance if roll else s.sweep_distance + gap
+    post = shift(pre, travel * d)
     con = {
         "tool_normal": (R @ nA).tolist(),
         "target_normal": ns.tolist(),
@@ -149,10 +190,15 @@ def _sweep_once(
         "sweep",
         [
             KeyPose("pre-sweep", pre, {**con, "gap": s.sweep_offset}),
-            KeyPose("post-sweep", post, {**con, "moved": s.sweep_distance}),
+            KeyPose("post-sweep", post, {**con, "moved": travel}),
         ],
         variant,
-        {"target_point": p.tolist(), "reaches_target": reaches(pre), "over_obstacle": lifted},
+        {
+            "target_point": p.tolist(),
+            "reaches_target": reaches(pre),
+            "over_obstacle": lifted,
+            "target_rolls": roll,
+        },
     )
 
 
@@ -168,4 +214,5 @@ def plan(inp: SkillInput) -> KeyPosePlan:
         inp.grasp,
         inp.tool_points,
         inp.obstacle_points,
+        inp.target_mesh,
     )

@@ -412,6 +412,30 @@ def test_a_socket_axis_holds_when_the_region_takes_in_some_of_the_body(region, y
     np.testing.assert_allclose(np.abs(sv_old), np.abs(s0), atol=1e-9)
 
 
+@pytest.mark.parametrize("category", ["basket", "bucket"])
+def test_a_handle_over_the_top_is_entered_midway_up_its_opening_when_its_region_reaches_down(
+    region, category
+):
+    # A reconstruction fills the space under a bail down to the table, and part segmentation labels
+    # that fill as handle: the region's box centre drops towards the rim; the opening does not move.
+    at, yaw = (0.5, -0.2), 0.4
+    clean = region(category, "handle", at=at, yaw=yaw)
+    mesh = _object_mesh(category, at, yaw)
+    rng = np.random.default_rng(0)
+    top = clean.points[clean.points[:, 2] > np.percentile(clean.points[:, 2], 60)]
+    pick_ = top[rng.integers(len(top), size=1500)]
+    sheet = pick_ * [1, 1, 0] + np.c_[np.zeros((1500, 2)), rng.uniform(0, 1, 1500) * pick_[:, 2]]
+    dirty = RegionGeometry.from_points(
+        np.concatenate([clean.points, sheet]),
+        np.concatenate([clean.normals, np.tile(clean.normals[:1], (1500, 1))]),
+    )
+    c_clean, _ = socket_vector(clean, 0, mesh)
+    c_box, _ = socket_vector(dirty)
+    assert c_clean[2] - c_box[2] > 0.02  # the premise: the box centre is low
+    c, sv = socket_vector(dirty, 0, mesh)
+    assert abs(c[2] - c_clean[2]) < 0.01 and abs(sv[2]) < 0.02
+
+
 @pytest.mark.parametrize(
     ("category", "part", "kind"),
     [
@@ -431,8 +455,16 @@ def test_a_socket_axis_agrees_with_the_loops_normal_on_clean_regions(region, cat
     assert min(_angle(ax, axis), _angle(-ax, axis)) < 3
     c, sv = socket_vector(target, 0, _object_mesh(category, at, yaw))
     c0, sv0 = socket_vector(target)  # a clean region's box agrees: it is kept, exact
-    np.testing.assert_allclose(c, c0, atol=1e-12)
-    np.testing.assert_allclose(sv, sv0, atol=1e-12)
+    np.testing.assert_allclose(c[:2], c0[:2], atol=1e-12)
+    if kind == "vertical":
+        np.testing.assert_allclose(sv, sv0, atol=1e-12)
+    else:  # the box's axis, levelled: the loop stands upright
+        np.testing.assert_allclose(sv, np.r_[sv0[:2], 0.0] / np.linalg.norm(sv0[:2]), atol=1e-12)
+    if category in ("bucket", "kettle"):  # over the top: under the handle, over the body
+        under = np.percentile(target.points[:, 2], 98) - target.obb.extents.min()
+        assert under - 0.02 < c[2] < under
+    else:
+        assert c[2] == c0[2]
     if kind == "vertical":
         assert _angle(sv, [0, 0, -1]) < 1  # a ring lying flat is entered from above
     else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from services.common.geometry import sample_surface
 from services.planner.config import KeyPoseSettings
 from services.planner.skills import skill
 from services.planner.skills.base import (
@@ -64,6 +65,40 @@ def socket_axis(points: np.ndarray, body_centre: np.ndarray) -> tuple[np.ndarray
     return np.array([d[0], d[1], 0.0]) / np.linalg.norm(d), "side" if side else "top"
 
 
+# Target-mesh points further than this (m) from every socket point belong to the body, not to the handle.
+BODY_GAP = 0.015
+# The thickest handle taken from a region's smallest box edge (m); a region that took in more is capped.
+MAX_HANDLE_THICKNESS = 0.025
+# A tool goes in this far (m) under a handle over the top, or midway up the opening where that is lower:
+# the lift catches the handle at once, and a knob on a lid under it is passed over.
+UNDER_HANDLE = 0.012
+
+
+def opening_height(
+    points: np.ndarray, target_mesh: trimesh.Trimesh, thickness: float = 0.0, n: int = 6000
+) -> float | None:
+    """World z where a tool goes in under a handle arching over the top: ``UNDER_HANDLE`` below its
+    underside (the 98th percentile of the socket region's ``points`` (N, 3), less the handle's
+    ``thickness``, m), or midway between that and the body's top under it (98th percentile of ``n``
+    area-uniform samples of the target mesh further than ``BODY_GAP`` from the region and within
+    ``BODY_GAP`` of its horizontal bounds) where that is higher. None when no body lies under it or the
+    opening is under 1 cm. The region's own points cannot give it: on a reconstruction they
+    reach down into what fills the space under the handle (a basket's went down to the table; its box
+    centre was 4 cm low, inside the rim)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    V, _ = sample_surface(np.asarray(target_mesh.vertices), np.asarray(target_mesh.faces), n, seed=0)
+    d, _ = cKDTree(p).query(V, distance_upper_bound=BODY_GAP)
+    lo, hi = p[:, :2].min(axis=0) - BODY_GAP, p[:, :2].max(axis=0) + BODY_GAP
+    body = V[~np.isfinite(d) & np.all((V[:, :2] >= lo) & (V[:, :2] <= hi), axis=1)]
+    if len(body) < 10:
+        return None
+    under = float(np.percentile(p[:, 2], 98)) - thickness
+    top = float(np.percentile(body[:, 2], 98))
+    return max((under + top) / 2, under - UNDER_HANDLE) if under - top > 0.01 else None
+
+
 # The region box's smallest edge is exact on a clean region (within 1.7° of socket_axis on the scene kit's
 # ground truth); further than this from socket_axis, the region has taken in some of the body.
 BOX_AGREES_DEG = 10.0
@@ -78,7 +113,9 @@ def socket_vector(
     handle arching over the top at the height of the region's centroid (the box reaches down to the rim or
     lid taken in with it: measured 7-23 mm low on the embedded pipeline). Pointing away from the robot
     base at the world origin (so the tool is pushed away from the arm), or downwards when the axis is
-    mostly vertical; variant bit 3 flips it."""
+    mostly vertical; variant bit 3 flips it. With ``target_mesh``, a handle on the side or over the top is
+    entered level (its loop stands upright), and one over the top at the height :func:`opening_height` gives
+    where the body lies under it (the handle's thickness: the box's smallest edge, at most ``MAX_HANDLE_THICKNESS``)."""
     obb = target_fn.obb
     c, s = np.array(obb.center, dtype=np.float64), obb.rotation[:, 2]
     if target_mesh is not None and len(target_mesh.faces) and len(target_fn.points) >= 3:
@@ -87,6 +124,15 @@ def socket_vector(
             s = axis
             if kind == "top":
                 c[2] = float(target_fn.centroid[2])
+        if kind != "flat" and np.linalg.norm(s[:2]) > 0.5:
+            s = np.array([s[0], s[1], 0.0]) / np.linalg.norm(s[:2])
+        if kind == "top":
+            t = min(float(obb.extents.min()), MAX_HANDLE_THICKNESS)
+            z = target_fn.memo(
+                ("opening", id(target_mesh), t), lambda: opening_height(target_fn.points, target_mesh, t)
+            )
+            if z is not None:
+                c[2] = z
     if abs(s[2]) > 0.7:  # a vertical socket (a ring lying flat) is entered from above
         if s[2] > 0:
             s = -s

@@ -99,6 +99,42 @@ def test_a_pitched_cut_goes_deeper_and_stays_above_the_table(region):
     assert span >= min(S.cut_span_fraction, 0.6) - 0.02
 
 
+@pytest.mark.parametrize("category", ["bread", "cake"])
+def test_sliding_the_hand_past_the_target_keeps_most_of_the_blade_in_it(region, category):
+    # The blade slides along itself until the hand is beyond the target's far side; that slide stops where
+    # less than cut_span_fraction of the shorter of blade and target (along the blade) would stay covered.
+    tool = region("knife", "blade", at=(0.4, 0.25), yaw=-0.3)
+    grasp = region("knife", "handle", at=(0.4, 0.25), yaw=-0.3)
+    target = region(category, "crust" if category == "bread" else "frosting", at=(0.6, 0.0), yaw=0.9)
+    for variant in (0, 1, 2, 3):
+        plan = key_poses("cut", grasp, tool, target, S, variant)
+        post = tool.transformed(plan.poses[1].M)
+        long = np.linalg.svd(post.points[:, :2] - post.points[:, :2].mean(0))[2][0]
+        b, t = post.points[:, :2] @ long, target.points[:, :2] @ long
+        covered = min(b.max(), t.max()) - max(b.min(), t.min())
+        assert covered >= S.cut_span_fraction * min(np.ptp(b), np.ptp(t)) - MM
+
+
+def test_a_short_handle_over_a_long_target_keeps_the_blade_in_it():
+    # A 10 cm blade with a 4 cm handle right behind it over a box 24 cm × 8 cm: the hand cannot get past
+    # the far side without taking the blade out of it; the slide stops with 70 % of it covered. (Across
+    # the box, the slide sized by the box's half-diagonal took the blade out of it altogether.)
+    def box(extents, centre):
+        m = trimesh.creation.box(extents)
+        m.apply_translation(centre)
+        return RegionGeometry.from_faces(m.vertices, m.faces, 2000)
+
+    blade = box((0.10, 0.025, 0.002), (0.40, 0.30, 0.012))
+    grasp = box((0.04, 0.015, 0.012), (0.47, 0.30, 0.012))
+    target = box((0.24, 0.08, 0.05), (0.60, 0.00, 0.025))
+    for variant in range(4):  # along the loaf and across it, either way round
+        post = blade.transformed(key_poses("cut", grasp, blade, target, S, variant).poses[1].M)
+        long = np.linalg.svd(post.points[:, :2] - post.points[:, :2].mean(0))[2][0]
+        b, t = post.points[:, :2] @ long, target.points[:, :2] @ long
+        covered = min(b.max(), t.max()) - max(b.min(), t.min())
+        assert covered >= S.cut_span_fraction * min(np.ptp(b), np.ptp(t)) - MM
+
+
 def test_lift_insertion_follows_the_socket(region):
     tool = region("stick", "stick", at=(0.35, 0.3), yaw=0.2)
     grasp = tool

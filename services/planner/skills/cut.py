@@ -118,7 +118,9 @@ def cut(
     each block of ``PITCH_BLOCK`` variants takes the next of ``cut_pitches_deg``, turning the blade in its
     own vertical plane, handle side up — level first), ``cut_offset`` above it; post: ``cut_depth`` in —
     at most 70 % of the function region's extent along the cutting vector, so the blade, not the hand
-    behind it, enters the target."""
+    behind it, enters the target. With ``grasp``, the blade slides along itself until the hand is 4 cm and
+    the handle ``handle_clearance_shift`` beyond the target's far side, never so far that less than
+    ``cut_span_fraction`` of the shorter of the target's and the blade's extent along it stays covered."""
     o, v = cutting_vector(tool_fn, variant)
     normals = target_fn.approach_normals()  # from above first; a whole object also from its sides
     nB = normals[(variant // 8) % len(normals)]
@@ -144,11 +146,15 @@ def cut(
         g_h = g - (g @ nB) * nB
         if np.linalg.norm(g_h) > 1e-6:
             u = g_h / np.linalg.norm(g_h)
-            rel = target_fn.points - target_fn.centroid
-            radius = float(np.linalg.norm(rel - np.outer(rel @ nB, nB), axis=1).max())
+            # The target's extent along u, from its centroid; the blade, centred at the shift, covers
+            # [shift - half, shift + half] of it and must keep ``cut_span_fraction`` of the shorter of
+            # the two inside (the handle's side of the target is what the slide gives up).
+            along = (target_fn.points - target_fn.centroid) @ u
+            far, near = float(along.max()), float(along.min())
             half = float(np.ptp((tool_fn.points - o) @ long)) / 2
-            cap = max(0.0, radius + half - 0.02)
-            shift = min(max(0.0, radius + 0.04 - float(np.linalg.norm(g_h))), cap)
+            need = s.cut_span_fraction * min(far - near, 2 * half)
+            cap = max(0.0, far + half - need)
+            shift = min(max(0.0, far + 0.04 - float(np.linalg.norm(g_h))), cap)
             post0 = motion(R, o, base + shift * u + (top - depth - low) * nB)
             held = grasp.points @ post0[:3, :3].T + post0[:3, 3]
             shift = min(shift + handle_clearance_shift(held, target_fn.points, nB, u, top), cap)

@@ -39,3 +39,23 @@ def scene_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("scenes") / "cut-3"
     write_scene(sample_scene("cut", 3, occlusion=0.4), out)
     return out
+
+
+@pytest.fixture(autouse=True)
+def _close_gateways(monkeypatch):
+    """Every gateway a test builds is closed when it ends — a ``TestClient`` not used as a context manager
+    never runs the app's shutdown, and a Celery-mode gateway's reaper thread would go on polling a Redis
+    server the test has already stopped (a "reaper round failed" traceback after the run)."""
+    from services.gateway.runtime import Gateway
+
+    made: list = []
+    init = Gateway.__init__
+
+    def tracked(self, *args, **kwargs) -> None:
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(Gateway, "__init__", tracked)
+    yield
+    for gw in made:
+        gw.close()

@@ -121,7 +121,8 @@ def sweep(
     A variant whose function part would pass over the target (its lowest point in the target's top quarter
     or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
     does not; when none does, the variant is kept as it is."""
-    roll = rolls(target_mesh, s)
+    # About 30 ms a mesh: once per target region and mesh, not once per variant.
+    roll = target_fn.memo(("rolls", id(target_mesh), s.roll_plane_fraction), lambda: rolls(target_mesh, s))
     args = (grasp, tool_points, obstacle_points, roll)
     first = _sweep_once(tool_fn, target_fn, s, direction, variant, *args)
     plan = first

@@ -21,7 +21,7 @@ import open3d as o3d
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
-from services.common.camera import Intrinsics
+from services.common.camera import Intrinsics, project
 from services.common.errors import InvalidInputError
 from services.reconstructor.backends.base import Reconstruction
 
@@ -62,14 +62,13 @@ class ClassicalReconstructor:
         if self.carve_px > 0:
             z = ndimage.minimum_filter(z, size=2 * self.carve_px + 1, mode="nearest")
         free = np.zeros(len(P), bool)
-        front = P[:, 2] > 1e-6
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.round(intrinsics.fx * P[:, 0] / P[:, 2] + intrinsics.cx)
-            v = np.round(intrinsics.fy * P[:, 1] / P[:, 2] + intrinsics.cy)
-        ok = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
-        idx = np.flatnonzero(ok)
-        seen = z[v[idx].astype(int), u[idx].astype(int)]
-        free[idx] = seen > P[idx, 2] + self.carve_margin
+        front = np.flatnonzero(P[:, 2] > 1e-6)
+        uv = np.round(project(intrinsics, P[front])).astype(np.int64)
+        ok = (
+            (uv[:, 0] >= 0) & (uv[:, 0] < intrinsics.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intrinsics.height)
+        )
+        idx, uv = front[ok], uv[ok]
+        free[idx] = z[uv[:, 1], uv[:, 0]] > P[idx, 2] + self.carve_margin
         return free
 
     def support_plane(self, point_map: np.ndarray, mask: np.ndarray, seed: int) -> np.ndarray | None:

@@ -47,7 +47,7 @@ class KeyPoseSettings(BaseSettings):
         0.15,
         gt=0,
         description="how far the target is pushed along the sweep direction (the tool also closes the "
-        "pre-sweep gap; a target that rolls: how far the tool moves, its roll after release closing the gap)",
+        "pre-sweep gap)",
     )
     roll_plane_fraction: float = Field(
         0.28,
@@ -55,6 +55,18 @@ class KeyPoseSettings(BaseSettings):
         lt=1,
         description="a target rolls when fewer of its upper half's points lie on one plane (2 mm) than this "
         "share (measured on the classical reconstruction: balls 0.16-0.23, blocks and sponges 0.32-0.63)",
+    )
+    roll_push_speed: float = Field(
+        0.03,
+        gt=0,
+        description="top speed of the tool (m/s) pushing a target that rolls: it rolls on after the push at "
+        "about the speed it was pushed with",
+    )
+    roll_coast: float = Field(
+        0.02,
+        ge=0,
+        description="how far a target that rolls runs on after a push at roll_push_speed (m; measured in "
+        "SAPIEN on the scene kit's balls), taken off the push",
     )
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(

@@ -18,13 +18,14 @@ import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF, start_configuration
+from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF, Kinematics, start_configuration
 from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
 
@@ -50,6 +51,46 @@ class Trajectory:
             "times": self.times.tolist(),
             "segments": [{"name": n, "start": a, "end": b} for n, a, b in self.segments],
         }
+
+
+@lru_cache(maxsize=1)
+def _kinematics() -> Kinematics:
+    return Kinematics(URDF)
+
+
+def _hand_position(q: np.ndarray) -> np.ndarray:
+    """(3,) m, base frame: the ``panda_hand`` origin at arm joints ``q`` (7,)."""
+    return _kinematics().fk(np.asarray(q)[:7])["panda_hand"][:3, 3]
+
+
+def slowed(
+    traj: Trajectory, limits: dict[str, float], hand_position: Callable[[np.ndarray], np.ndarray]
+) -> Trajectory:
+    """``traj`` with each segment named in ``limits`` (name → the hand's top speed, m/s) resampled so the
+    hand (``hand_position(q (7,)) → (3,)``, m) moves at most that fast between samples; the time step stays
+    the trajectory's and the new samples lie on the straight joint-space line between the old ones (so
+    the path is the one planned, walked slower). Other segments are unchanged; indices shift."""
+    if not limits or not any(n in limits for n, _, _ in traj.segments):
+        return traj
+    P = traj.positions
+    dt = float(np.median(np.diff(traj.times))) if len(traj.times) > 1 else 0.05
+    rows, segs, n = [P[:1]], [], 1
+    for name, a, b in traj.segments:
+        start = n  # the index of the segment's first new sample
+        vmax = limits.get(name)
+        for i in range(max(a, 1), b):
+            if vmax is None or vmax <= 0:
+                rows.append(P[i : i + 1])
+                n += 1
+                continue
+            d = float(np.linalg.norm(hand_position(P[i]) - hand_position(P[i - 1])))
+            k = max(1, int(np.ceil(d / (vmax * dt) - 1e-9)))
+            u = (np.arange(1, k + 1) / k)[:, None]
+            rows.append(P[i - 1] + u * (P[i] - P[i - 1]))
+            n += k
+        segs.append((name, 0 if a == 0 else start, n))  # [start, end) as _concat names them
+    Q = np.concatenate(rows)
+    return Trajectory(traj.joint_names, Q, np.arange(len(Q)) * dt, segs)
 
 
 @dataclass
@@ -360,6 +401,7 @@ class PandaPlanner:
         validator: Callable[[Trajectory, Grasp], str | None] | None = None,
         first: int = 0,
         table_z: float = 0.0,
+        speed_limits: Callable[[int], dict[str, float]] | None = None,
     ) -> MotionResult:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
         [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
@@ -367,7 +409,9 @@ class PandaPlanner:
         failed and the next grasp / variant is tried. Pairs come in :func:`pair_order`; each is screened
         (:class:`PairScreen`: table, reach, IK) before it is motion-planned, and at most ``max_attempts``
         are planned within ``timeout``. ``first``: the index in that order to start at (the feasibility
-        check's reachable pair; the pairs before it failed its screen)."""
+        check's reachable pair; the pairs before it failed its screen). ``speed_limits(variant)``: segment
+        name → the hand's top speed (m/s) for the key poses that need a slow motion (see :func:`slowed`),
+        applied before the ``validator`` sees the trajectory."""
         cfg = self.cfg
         q = start_configuration(start_q)
         if not grasps:
@@ -409,6 +453,8 @@ class PandaPlanner:
                 # The pre-pose itself is nearer something than the margin: plan as without one.
                 mplib.set_global_seed(cfg.seed + attempt)
                 res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
+            if isinstance(res, Trajectory) and speed_limits is not None:
+                res = slowed(res, speed_limits(variant), _hand_position)
             if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
                 res = {"step": "re-check", "reason": why}
             if isinstance(res, Trajectory):

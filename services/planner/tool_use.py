@@ -177,6 +177,9 @@ def plan_tool_use(
         validator=recheck,
         first=first_attempt,
         table_z=table_z,
+        speed_limits=lambda v: {
+            k.name: float(k.constraint["max_speed"]) for k in plan_for(v).poses if "max_speed" in k.constraint
+        },
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0

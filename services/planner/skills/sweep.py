@@ -89,15 +89,34 @@ def rolls(target: trimesh.Trimesh | None, s: KeyPoseSettings, n: int = 2000) -> 
 
 
 def sweep_normal(
-    target_fn: RegionGeometry, direction: np.ndarray, variant: int = 0
+    target_fn: RegionGeometry,
+    direction: np.ndarray,
+    variant: int = 0,
+    tol: float = 0.05,
+    radius: float = 0.015,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(point, normal) on the target region whose normal best faces against the sweep ``direction`` (the side
-    the tool pushes); variants take the next best points."""
-    score = target_fn.normals @ -direction
-    order = np.argsort(-score, kind="stable")
-    i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20)]
-    n = target_fn.normals[i]
-    return target_fn.points[i], n / np.linalg.norm(n)
+    """(point (3,), unit normal (3,)), world frame: where the tool pushes the target region along the
+    horizontal unit ``direction``. Of the points whose normal faces against the direction within ``tol`` of
+    the best (cosines), the one nearest the line along the direction through the middle of the target's
+    width and height, so the push goes through the target and does not turn it or glance off a ball; the
+    normal is the mean of those points' normals within ``radius`` m of it (a reconstructed ball's normals are
+    noisy). Variants take points further from that line."""
+    P, N = target_fn.points, target_fn.normals
+    score = N @ -direction
+    good = np.flatnonzero(score >= score.max() - tol)
+    side = np.cross(UP, direction)
+    side /= max(float(np.linalg.norm(side)), 1e-12)
+    lat, z = P @ side, P[:, 2]
+    mid_lat = 0.5 * (np.percentile(lat, 2) + np.percentile(lat, 98))
+    mid_z = 0.5 * (np.percentile(z, 2) + np.percentile(z, 98))
+    off = np.hypot(lat[good] - mid_lat, z[good] - mid_z)
+    order = good[np.argsort(off, kind="stable")]
+    i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20) % len(order)]
+    near = good[np.linalg.norm(P[good] - P[i], axis=1) <= radius]
+    n = N[near].mean(axis=0) if len(near) else N[i]
+    if np.linalg.norm(n) < 1e-9:
+        n = N[i]
+    return P[i], n / np.linalg.norm(n)
 
 
 def sweep(
@@ -113,8 +132,9 @@ def sweep(
 ) -> KeyPosePlan:
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: along the (horizontal) sweep direction, far enough that the target moves ``sweep_distance``
-    (the gap closed first, then the push), or only ``sweep_distance`` for a target that :func:`rolls`
-    (``target_mesh``, world), which runs on after the tool stops. Default direction: the robot's left (+y).
+    (the gap closed first, then the push). A target that :func:`rolls` (``target_mesh``, world) is pushed
+    at ``roll_push_speed`` at most (the post-sweep's ``max_speed``, for the motion planner) and ``roll_coast``
+    less far, what it runs on after the tool stops. Default direction: the robot's left (+y).
     With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table by
     ``table_clearance``.
 
@@ -179,8 +199,9 @@ def _sweep_once(
     # The tool's nearest point is ``sweep_offset`` from the target along ns; moving along d it closes on
     # the target at -ns·d of its speed (taken as at least a half: a glancing face is not trusted further).
     gap = s.sweep_offset / max(0.5, float(-(ns @ d)))
-    travel = s.sweep_distance if roll else s.sweep_distance + gap
+    travel = s.sweep_distance + gap - (s.roll_coast if roll else 0.0)
     post = shift(pre, travel * d)
+    slow = {"max_speed": s.roll_push_speed} if roll else {}
     con = {
         "tool_normal": (R @ nA).tolist(),
         "target_normal": ns.tolist(),
@@ -191,7 +212,7 @@ def _sweep_once(
         "sweep",
         [
             KeyPose("pre-sweep", pre, {**con, "gap": s.sweep_offset}),
-            KeyPose("post-sweep", post, {**con, "moved": travel}),
+            KeyPose("post-sweep", post, {**con, "moved": travel, **slow}),
         ],
         variant,
         {

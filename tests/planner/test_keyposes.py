@@ -221,9 +221,10 @@ def test_a_rolling_target_is_pushed_slowly_and_stopped_short_of_its_coast(region
     rolled = key_poses("sweep", grasp, tool, target, S, sweep_direction=d, target_mesh=ball)
     slid = key_poses("sweep", grasp, tool, target, S, sweep_direction=d)
     assert rolled.vectors["target_rolls"] is True and slid.vectors["target_rolls"] is False
-    np.testing.assert_allclose(rolled.poses[0].M, slid.poses[0].M, atol=1e-12)  # the same pre-sweep
-    push = [p.poses[1].M[:3, 3] - p.poses[0].M[:3, 3] for p in (rolled, slid)]
-    np.testing.assert_allclose(push[1] - push[0], S.roll_coast * d, atol=1e-9)
+    # The block's face looks straight at the push: the gap is the offset, for both.
+    for p, short in ((rolled, S.roll_coast), (slid, 0.0)):
+        push = p.poses[1].M[:3, 3] - p.poses[0].M[:3, 3]
+        np.testing.assert_allclose(push, (S.sweep_distance + S.sweep_offset - short) * d, atol=1e-6)
     assert rolled.poses[1].constraint["max_speed"] == S.roll_push_speed
     assert "max_speed" not in slid.poses[1].constraint
 
@@ -510,10 +511,10 @@ def test_a_socket_axis_agrees_with_the_loops_normal_on_clean_regions(region, cat
         assert abs(sv[2]) < 0.02  # a handle is entered level
 
 
-def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball_and_of_a_block_face():
+def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball():
     """A ball (r 3 cm at (0.5, 0, 0.03)) whose normals carry 15° of noise, pushed along +y: the pushed point
     is on the line through its middle (within 5 mm, where the noisiest normal alone picked a point far off
-    it) and the normal is within 5° of -y. A block face: the point is the face's middle, the normal its own."""
+    it) and the normal is within 5° of -y. Not centred, the push goes where the normal faces it best."""
     from services.planner.skills.sweep import sweep_normal
 
     rng = np.random.default_rng(3)
@@ -524,14 +525,9 @@ def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball_and_of_a_block_face
     noisy = pts / 0.03 + rng.normal(0.0, np.radians(15) / np.sqrt(3), pts.shape)
     ball = RegionGeometry.from_points(pts + c, noisy)
     d = np.array([0.0, 1.0, 0.0])
-    p, n = sweep_normal(ball, d)
+    p, n = sweep_normal(ball, d, centred=True)
     assert np.hypot(p[0] - c[0], p[2] - c[2]) < 0.005
     assert np.degrees(np.arccos(n @ -d)) < 5.0
     best = ball.points[np.argmax(ball.normals @ -d)]  # the single best normal alone
     assert np.hypot(best[0] - c[0], best[2] - c[2]) > 0.005
-    box = trimesh.creation.box((0.08, 0.06, 0.05))
-    box.apply_translation([0.55, 0.1, 0.025])
-    face = RegionGeometry.from_faces(np.asarray(box.vertices), np.asarray(box.faces), 3000)
-    p, n = sweep_normal(face, d)
-    assert abs(p[0] - 0.55) < 0.005 and abs(p[2] - 0.025) < 0.005 and p[1] == pytest.approx(0.07, abs=1e-6)
-    np.testing.assert_allclose(n, -d, atol=1e-9)
+    np.testing.assert_allclose(sweep_normal(ball, d)[0], best)

@@ -92,17 +92,23 @@ def sweep_normal(
     target_fn: RegionGeometry,
     direction: np.ndarray,
     variant: int = 0,
+    centred: bool = False,
     tol: float = 0.05,
     radius: float = 0.015,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(point (3,), unit normal (3,)), world frame: where the tool pushes the target region along the
-    horizontal unit ``direction``. Of the points whose normal faces against the direction within ``tol`` of
-    the best (cosines), the one nearest the line along the direction through the middle of the target's
-    width and height, so the push goes through the target and does not turn it or glance off a ball; the
-    normal is the mean of those points' normals within ``radius`` m of it (a reconstructed ball's normals are
-    noisy). Variants take points further from that line."""
+    horizontal unit ``direction``: the point whose normal best faces against it; variants take the next best
+    points. ``centred`` (a target that rolls): of the points whose normal faces against the direction within
+    ``tol`` of the best (cosines), the one nearest the line along the direction through the middle of the
+    target's width and height, so the push goes through a ball and does not glance off it; the normal is the
+    mean of those points' normals within ``radius`` m of it (a reconstructed ball's normals are noisy);
+    variants take points further from that line."""
     P, N = target_fn.points, target_fn.normals
     score = N @ -direction
+    if not centred:
+        order = np.argsort(-score, kind="stable")
+        i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20)]
+        return P[i], N[i] / np.linalg.norm(N[i])
     good = np.flatnonzero(score >= score.max() - tol)
     side = np.cross(UP, direction)
     side /= max(float(np.linalg.norm(side)), 1e-12)
@@ -111,9 +117,9 @@ def sweep_normal(
     mid_z = 0.5 * (np.percentile(z, 2) + np.percentile(z, 98))
     off = np.hypot(lat[good] - mid_lat, z[good] - mid_z)
     order = good[np.argsort(off, kind="stable")]
-    i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20) % len(order)]
+    i = order[(variant // 8) * max(1, len(order) // 20) % len(order)]
     near = good[np.linalg.norm(P[good] - P[i], axis=1) <= radius]
-    n = N[near].mean(axis=0) if len(near) else N[i]
+    n = N[near].mean(axis=0)
     if np.linalg.norm(n) < 1e-9:
         n = N[i]
     return P[i], n / np.linalg.norm(n)
@@ -170,7 +176,7 @@ def _sweep_once(
     d /= np.linalg.norm(d)
     lever = None if grasp is None else tool_fn.centroid - grasp.centroid
     nA, rest = pick(tool_fn.face_normals(lever, toward=d), variant)
-    p, ns = sweep_normal(target_fn, d, rest)
+    p, ns = sweep_normal(target_fn, d, rest, centred=roll)
     R = align_with_opposite(nA, ns, rest)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns

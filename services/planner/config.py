@@ -62,12 +62,6 @@ class KeyPoseSettings(BaseSettings):
         description="top speed of the tool (m/s) pushing a target that rolls: it rolls on after the push at "
         "about the speed it was pushed with",
     )
-    roll_coast: float = Field(
-        0.02,
-        ge=0,
-        description="how far a target that rolls runs on after a push at roll_push_speed (m; measured in "
-        "SAPIEN on the scene kit's balls), taken off the push",
-    )
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"

@@ -77,6 +77,51 @@ def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(
     assert rep.collision_free, rep.first_collision
 
 
+def test_a_ball_is_pushed_no_faster_than_the_roll_speed_on_a_straight_collision_free_path():
+    """A ball (r 3 cm) swept with a spatula: the post-sweep segment's hand speed stays under
+    ``roll_push_speed`` (the other motions keep the planner's own, faster timing), the push still ends at
+    its key pose on the straight path, and the whole trajectory passes the independent checker."""
+    from services.planner.config import KeyPoseSettings
+
+    tm_, tool = _placed("spatula", (0.40, 0.30), 0.2)
+    ball = trimesh.creation.icosphere(3, radius=0.03)
+    ball.apply_translation([0.55, -0.15, 0.03])
+    out = plan_tool_use(
+        "sweep",
+        tool,
+        ball,
+        _region(tm_, tool, "handle"),
+        _region(tm_, tool, "blade"),
+        RegionGeometry.from_faces(np.asarray(ball.vertices), np.asarray(ball.faces), 3000),
+    )
+    assert out.success, out.failure
+    traj, model = out.motion.trajectory, PandaModel()
+    limit = KeyPoseSettings().roll_push_speed
+    dt = float(np.median(np.diff(traj.times)))
+    speeds = {}
+    for name, a, b in traj.segments:
+        x = np.array([model.fk(q)["panda_hand"][:3, 3] for q in traj.positions[max(a - 1, 0) : b]])
+        speeds[name] = float(np.linalg.norm(np.diff(x, axis=0), axis=1).max() / dt)
+    assert speeds["post-sweep"] <= limit + 1e-6
+    assert speeds["pre-sweep"] > 2 * limit  # the transfer is not slowed
+    a, b = next((a, b) for n, a, b in traj.segments if n == "post-sweep")
+    hand = [model.fk(q)["panda_hand"] for q in traj.positions[a - 1 : b]]
+    assert off_screw_path(hand[1:], hand[0], hand[-1])[0] < 0.021
+    d, ang = pose_error(model, traj.positions[b - 1], out.ee_poses[-1][1])
+    assert d < 0.005 and ang < 2.0
+    rep = check_trajectory(
+        model,
+        traj,
+        {"target": ball},
+        tool=tool,
+        T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
+        allow_tool_with=("target",),
+        interaction_from=traj.segments[4][1],
+        finger=out.motion.finger_opening,
+    )
+    assert rep.collision_free, rep.first_collision
+
+
 def test_out_of_reach_target_fails_fast_with_a_reason():
     tm_, tool = _placed("hammer", (0.45, 0.25), 0.3)
     gm_, target = _placed("peg", (1.6, 0.0))  # far beyond the Panda's reach

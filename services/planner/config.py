@@ -62,6 +62,12 @@ class KeyPoseSettings(BaseSettings):
         description="top speed of the tool (m/s) pushing a target that rolls: it rolls on after the push at "
         "about the speed it was pushed with",
     )
+    roll_coast: float = Field(
+        0.01,
+        ge=0,
+        description="how far a target that rolls runs on after a push at roll_push_speed (m), taken off the "
+        "push: 0-3.4 cm for the scene kit's balls in SAPIEN",
+    )
     pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
@@ -79,6 +85,10 @@ class GraspSettings:
     approach_samples: int = 12
     friction_deg: float = 20.0
     clearance: float = 0.004  # extra opening on each side
+    # Tried first: a wider opening on each side where the open fingers still clear the tool, the scene and
+    # the table, so a tool that is off its reconstructed pose by up to this much is still closed on (a
+    # finger 4 mm beside an 8 mm chopstick came down on top of it).
+    wide_clearance: float = 0.012
     min_width: float = 0.002
     max_candidates: int = 20
     seed: int = 0

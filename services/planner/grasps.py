@@ -326,7 +326,7 @@ class AntipodalSampler:
                         0
                     ]
                 ).any()
-                for m, T in self.gripper.parts(g.T_world_ee, g.width / 2 + self.cfg.clearance)
+                for m, T in self.gripper.parts(g.T_world_ee, g.opening)
             )
 
         return [near(g) for g in grasps]
@@ -357,9 +357,16 @@ class AntipodalSampler:
                 # flat on the table is held by the tips, which must stay above the table.
                 for depth in depths:
                     T = hand_pose(c, closing, approach, depth)
-                    if table_height is not None and self._below_table(T, w, table_height):
-                        continue
-                    if self._collides(manager, T, w):
+                    clear = next(
+                        (
+                            k
+                            for k in dict.fromkeys((max(cfg.wide_clearance, cfg.clearance), cfg.clearance))
+                            if (table_height is None or not self._below_table(T, w, table_height, k))
+                            and not self._collides(manager, T, w, k)
+                        ),
+                        None,
+                    )
+                    if clear is None:
                         continue
                     down = float(-approach[2])
                     central = 1.0 - min(1.0, float(np.linalg.norm(c - centre)) / scale)
@@ -371,7 +378,7 @@ class AntipodalSampler:
                             w,
                             np.stack([a, b]),
                             score,
-                            {"antipodality": anti, "approach_down": down, "depth": depth},
+                            {"antipodality": anti, "approach_down": down, "depth": depth, "clearance": clear},
                         )
                     )
                     break
@@ -379,14 +386,14 @@ class AntipodalSampler:
                 break
         return grasps
 
-    def _collides(self, manager: _World, T: np.ndarray, width: float) -> bool:
-        for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
+    def _collides(self, manager: _World, T: np.ndarray, width: float, clearance: float) -> bool:
+        for mesh, pose in self.gripper.parts(T, min(MAX_OPENING / 2, width / 2 + clearance)):
             if manager.hits(self.gripper.bvh(mesh), pose):
                 return True
         return False
 
-    def _below_table(self, T: np.ndarray, width: float, z: float) -> bool:
-        for mesh, pose in self.gripper.parts(T, width / 2 + self.cfg.clearance):
+    def _below_table(self, T: np.ndarray, width: float, z: float, clearance: float) -> bool:
+        for mesh, pose in self.gripper.parts(T, min(MAX_OPENING / 2, width / 2 + clearance)):
             v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
             if v[:, 2].min() < z + 0.0005:
                 return True

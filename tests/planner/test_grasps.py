@@ -41,7 +41,7 @@ def test_hammer_handle_grasps_are_antipodal_and_collision_free():
         # Independent check: hand and open fingers do not touch the tool, and stay above the table.
         cm = trimesh.collision.CollisionManager()
         cm.add_object("tool", tm)
-        for mesh, pose in gm.parts(g.T_world_ee, g.width / 2 + 0.004):
+        for mesh, pose in gm.parts(g.T_world_ee, g.opening):
             assert not cm.in_collision_single(mesh, transform=pose)
             assert (mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min() > 0
 
@@ -86,7 +86,7 @@ def test_grasps_near_another_objects_observed_points_are_ranked_after_the_clear_
 
     def clearance(grasp) -> float:
         d = []
-        for mesh, pose in gm.parts(grasp.T_world_ee, grasp.width / 2 + 0.004):
+        for mesh, pose in gm.parts(grasp.T_world_ee, grasp.opening):
             posed = mesh.copy().apply_transform(pose)
             d.append(trimesh.proximity.closest_point(posed, sheet)[1].min())
         return float(min(d))
@@ -108,3 +108,48 @@ def test_a_walled_bottle_is_held_across_its_outside_not_pinched_across_one_wall(
     for g in grasps:
         assert abs(g.width - 2 * R) < 0.004, (g.width, 2 * R)
         assert (np.linalg.norm(g.contacts[:, :2] - [0.5, 0.0], axis=1) > R - 0.001).all()
+
+
+def test_the_fingers_open_wide_where_they_clear_the_scene_and_narrow_where_they_do_not():
+    """A chopstick alone: every grasp opens 12 mm beyond each side of it (a reconstruction that far off still
+    gets closed on). Low boxes 34 mm from both its sides (a finger is up to 26.5 mm thick): some grasps
+    open the narrow 4 mm, each only where the wide opening would put a finger into a box, and every grasp's
+    open fingers clear the boxes (checked independently)."""
+    from services.planner.config import GraspSettings
+
+    m, tm = _placed("chopstick")
+    pts, nrm = _part_points(m, tm, "chopstick")
+    cfg = GraspSettings()
+    alone = AntipodalSampler(cfg).sample(tm, pts, nrm, obstacles=[])
+    assert alone
+    for g in alone:
+        assert g.opening == pytest.approx(min(MAX_OPENING / 2, g.width / 2 + cfg.wide_clearance))
+    lo, hi = tm.bounds
+    width = hi - lo
+    across = int(np.argmin(width[:2]))  # the stick's narrow horizontal axis
+    boxes = []
+    for side in (-1, 1):
+        centre = (lo + hi) / 2
+        centre[across] += side * (width[across] / 2 + 0.034 + 0.005)
+        centre[2] = 0.015
+        size = np.array([0.3, 0.3, 0.03])
+        size[across] = 0.01
+        boxes.append(trimesh.creation.box(size, transform=trimesh.transformations.translation_matrix(centre)))
+    hemmed = AntipodalSampler(cfg).sample(tm, pts, nrm, obstacles=boxes)
+    assert hemmed
+    gm = GripperModel()
+    cm = trimesh.collision.CollisionManager()
+    for i, b in enumerate(boxes):
+        cm.add_object(f"box{i}", b)
+
+    def hits(g, opening: float) -> bool:
+        return any(
+            cm.in_collision_single(mesh, transform=pose) for mesh, pose in gm.parts(g.T_world_ee, opening)
+        )
+
+    narrow = [g for g in hemmed if g.opening == pytest.approx(g.width / 2 + cfg.clearance)]
+    assert narrow
+    for g in hemmed:
+        assert not hits(g, g.opening)
+    for g in narrow:  # narrow only where the wide opening would touch a box
+        assert hits(g, g.width / 2 + cfg.wide_clearance)

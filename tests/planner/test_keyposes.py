@@ -211,7 +211,7 @@ def test_a_ball_rolls_and_a_block_or_a_sponge_does_not():
     assert rolls(filled, S)
 
 
-def test_a_rolling_target_is_pushed_as_far_but_slowly(region):
+def test_a_rolling_target_is_pushed_slowly_and_its_run_on_short(region):
     tool = region("broom", "bristles", at=(0.4, -0.3), yaw=np.pi / 2)
     grasp = region("broom", "handle", at=(0.4, -0.3), yaw=np.pi / 2)
     target = region("block", "block", at=(0.55, 0.0))
@@ -222,9 +222,9 @@ def test_a_rolling_target_is_pushed_as_far_but_slowly(region):
     slid = key_poses("sweep", grasp, tool, target, S, sweep_direction=d)
     assert rolled.vectors["target_rolls"] is True and slid.vectors["target_rolls"] is False
     # The block's face looks straight at the push: the gap is the offset, for both.
-    for p in (rolled, slid):
+    for p, short in ((rolled, S.roll_coast), (slid, 0.0)):
         push = p.poses[1].M[:3, 3] - p.poses[0].M[:3, 3]
-        np.testing.assert_allclose(push, (S.sweep_distance + S.sweep_offset) * d, atol=1e-6)
+        np.testing.assert_allclose(push, (S.sweep_distance + S.sweep_offset - short) * d, atol=1e-6)
     assert rolled.poses[1].constraint["max_speed"] == S.roll_push_speed
     assert "max_speed" not in slid.poses[1].constraint
 
@@ -514,7 +514,7 @@ def test_a_socket_axis_agrees_with_the_loops_normal_on_clean_regions(region, cat
 def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball():
     """A ball (r 3 cm at (0.5, 0, 0.03)) whose normals carry 15° of noise, pushed along +y: the pushed point
     is on the line through its middle (within 5 mm, where the noisiest normal alone picked a point far off
-    it) and the normal is within 5° of -y. Not centred, the push goes where the normal faces it best."""
+    it) and the normal is -y, the sphere's there. Not centred, the push goes where the normal faces it best."""
     from services.planner.skills.sweep import sweep_normal
 
     rng = np.random.default_rng(3)
@@ -527,31 +527,7 @@ def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball():
     d = np.array([0.0, 1.0, 0.0])
     p, n = sweep_normal(ball, d, centred=True)
     assert np.hypot(p[0] - c[0], p[2] - c[2]) < 0.005
-    assert np.degrees(np.arccos(n @ -d)) < 5.0
+    np.testing.assert_allclose(n, -d)
     best = ball.points[np.argmax(ball.normals @ -d)]  # the single best normal alone
     assert np.hypot(best[0] - c[0], best[2] - c[2]) > 0.005
     np.testing.assert_allclose(sweep_normal(ball, d)[0], best)
-
-
-def test_the_function_part_leads_unless_another_part_sticks_out_in_front_of_it_at_the_target():
-    """A pusher face (x across, z up, its front at y = 0) and a target 6 cm tall straight ahead (+y): a knob
-    2 cm in front of the face at the target's height leads instead of the face; the same knob above the
-    target's top, or beside it, does not; a face wholly above the target never meets it."""
-    from services.planner.skills.sweep import function_part_leads
-
-    d = np.array([0.0, 1.0, 0.0])
-    g = np.linspace(-0.04, 0.04, 9)
-    face = np.array([(x, 0.0, z) for x in g for z in np.linspace(0.0, 0.05, 6)])
-    target = np.array([(x, y, z) for x in g for y in (0.05, 0.1) for z in np.linspace(0.0, 0.06, 7)])
-    eye = np.eye(4)
-
-    def knob(at):
-        return np.array(at) + np.array([(dx, dy, 0.0) for dx in (-0.005, 0.005) for dy in (-0.01, 0.0)])
-
-    assert function_part_leads(face, face, target, eye, d)
-    assert not function_part_leads(np.r_[face, knob((0.0, 0.02, 0.03))], face, target, eye, d)
-    assert function_part_leads(np.r_[face, knob((0.0, 0.02, 0.10))], face, target, eye, d)  # over the top
-    assert function_part_leads(np.r_[face, knob((0.09, 0.02, 0.03))], face, target, eye, d)  # beside it
-    high = eye.copy()
-    high[2, 3] = 0.2
-    assert not function_part_leads(face, face, target, high, d)

@@ -88,52 +88,20 @@ def rolls(target: trimesh.Trimesh | None, s: KeyPoseSettings, n: int = 2000) -> 
     return rms < 0.15 * r
 
 
-def function_part_leads(
-    tool_points: np.ndarray,
-    function_points: np.ndarray,
-    target_points: np.ndarray,
-    M: np.ndarray,
-    direction: np.ndarray,
-    margin: float = 0.005,
-) -> bool:
-    """Whether, with the tool at pose ``M`` (4, 4) moving along the horizontal unit ``direction``, its
-    function part is its leading surface across the target's cross-section (the target's extent across the
-    direction and in height, grown by ``margin`` m): some function point lies in that window and no other
-    tool point there is more than ``margin`` further along the direction. Points are world frame at rest:
-    the whole tool's (N, 3), the function part's (F, 3) and the target's (T, 3). A handle or a ferrule
-    that sticks out in front of the bristles pushes the target instead of them."""
-    side = np.cross(UP, direction)
-    side /= max(float(np.linalg.norm(side)), 1e-12)
-    lat, z = target_points @ side, target_points[:, 2]
-    lo = np.array([lat.min() - margin, z.min() - margin])
-    hi = np.array([lat.max() + margin, z.max() + margin])
-
-    def front(points: np.ndarray) -> float | None:
-        P = np.asarray(points, dtype=np.float64) @ M[:3, :3].T + M[:3, 3]
-        w = np.c_[P @ side, P[:, 2]]
-        inside = np.all((w >= lo) & (w <= hi), axis=1)
-        return float((P[inside] @ direction).max()) if inside.any() else None
-
-    fn = front(function_points)
-    whole = front(tool_points)
-    return fn is not None and (whole is None or whole <= fn + margin)
-
-
 def sweep_normal(
     target_fn: RegionGeometry,
     direction: np.ndarray,
     variant: int = 0,
     centred: bool = False,
     tol: float = 0.05,
-    radius: float = 0.015,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(point (3,), unit normal (3,)), world frame: where the tool pushes the target region along the
     horizontal unit ``direction``: the point whose normal best faces against it; variants take the next best
     points. ``centred`` (a target that rolls): of the points whose normal faces against the direction within
     ``tol`` of the best (cosines), the one nearest the line along the direction through the middle of the
-    target's width and height, so the push goes through a ball and does not glance off it; the normal is the
-    mean of those points' normals within ``radius`` m of it (a reconstructed ball's normals are noisy);
-    variants take points further from that line."""
+    target's width and height, so the push goes through a ball and does not glance off it, and the normal is
+    the direction's opposite, a sphere's there (a reconstructed ball's normals are noisy, and a tool face
+    tilted to one of them slid the ball aside); variants take points further from that line."""
     P, N = target_fn.points, target_fn.normals
     score = N @ -direction
     if not centred:
@@ -149,11 +117,7 @@ def sweep_normal(
     off = np.hypot(lat[good] - mid_lat, z[good] - mid_z)
     order = good[np.argsort(off, kind="stable")]
     i = order[(variant // 8) * max(1, len(order) // 20) % len(order)]
-    near = good[np.linalg.norm(P[good] - P[i], axis=1) <= radius]
-    n = N[near].mean(axis=0)
-    if np.linalg.norm(n) < 1e-9:
-        n = N[i]
-    return P[i], n / np.linalg.norm(n)
+    return P[i], -np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
 
 
 def sweep(
@@ -170,25 +134,24 @@ def sweep(
     """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
     post-sweep: along the (horizontal) sweep direction, far enough that the target moves ``sweep_distance``
     (the gap closed first, then the push). A target that :func:`rolls` (``target_mesh``, world) is pushed
-    at ``roll_push_speed`` at most (the post-sweep's ``max_speed``, for the motion planner), so it does not
-    run on after the tool stops. Default direction: the robot's left (+y).
+    at ``roll_push_speed`` at most (the post-sweep's ``max_speed``, for the motion planner), so it hardly
+    runs on after the tool stops, and ``roll_coast`` less far. Default direction: the robot's left (+y).
     With ``tool_points`` (the whole tool, world) the poses are raised so the tool clears the table by
     ``table_clearance``.
 
     A variant whose function part would pass over the target (its lowest point in the target's top quarter
-    or above, once the tool is raised clear of the table), or would not be the tool's leading surface where
-    it meets the target (:func:`function_part_leads`), gives way to the next of up to 8 variants that does
-    neither; when none does, the first that reaches the target, else the variant as it is."""
+    or above, once the tool is raised clear of the table) gives way to the next of up to 8 variants that
+    does not; when none does, the variant is kept as it is."""
     # About 30 ms a mesh: once per target region and mesh, not once per variant.
     roll = target_fn.memo(("rolls", id(target_mesh), s.roll_plane_fraction), lambda: rolls(target_mesh, s))
     args = (grasp, tool_points, obstacle_points, roll)
-    plans = [_sweep_once(tool_fn, target_fn, s, direction, variant, *args)]
+    first = _sweep_once(tool_fn, target_fn, s, direction, variant, *args)
+    plan = first
     for k in range(1, 8):
-        v = plans[-1].vectors
-        if v["reaches_target"] and v["function_part_leads"]:
-            return plans[-1]
-        plans.append(_sweep_once(tool_fn, target_fn, s, direction, variant + k, *args))
-    return next((p for p in plans if p.vectors["reaches_target"]), plans[0])
+        if plan.vectors["reaches_target"]:
+            return plan
+        plan = _sweep_once(tool_fn, target_fn, s, direction, variant + k, *args)
+    return plan if plan.vectors["reaches_target"] else first
 
 
 def _sweep_once(
@@ -234,11 +197,10 @@ def _sweep_once(
         )
         if up > 0 and reaches(raised := shift(pre, up * UP)):
             pre, lifted = raised, True
-    leads = tool_points is None or function_part_leads(tool_points, tool_fn.points, target_fn.points, pre, d)
     # The tool's nearest point is ``sweep_offset`` from the target along ns; moving along d it closes on
     # the target at -ns·d of its speed (taken as at least a half: a glancing face is not trusted further).
     gap = s.sweep_offset / max(0.5, float(-(ns @ d)))
-    travel = s.sweep_distance + gap
+    travel = s.sweep_distance + gap - (s.roll_coast if roll else 0.0)
     post = shift(pre, travel * d)
     slow = {"max_speed": s.roll_push_speed} if roll else {}
     con = {
@@ -257,7 +219,6 @@ def _sweep_once(
         {
             "target_point": p.tolist(),
             "reaches_target": reaches(pre),
-            "function_part_leads": bool(leads),
             "over_obstacle": lifted,
             "target_rolls": roll,
         },

@@ -85,10 +85,12 @@ class GraspSettings:
     approach_samples: int = 12
     friction_deg: float = 20.0
     clearance: float = 0.004  # extra opening on each side
-    # Tried first: a wider opening on each side where the open fingers still clear the tool, the scene and
-    # the table, so a tool that is off its reconstructed pose by up to this much is still closed on (a
-    # finger 4 mm beside an 8 mm chopstick came down on top of it).
-    wide_clearance: float = 0.012
+    # Tried first when above ``clearance``: a wider opening on each side where the open fingers still clear
+    # the tool, the scene and the table, so a tool off its modelled pose by up to this much is still closed
+    # on. 0 for exact geometry (ground-truth meshes); the service's planner stages, which plan on
+    # reconstructions, use RECONSTRUCTED_GRASPS (a finger 4 mm beside a reconstructed 8 mm chopstick came
+    # down on top of the real one).
+    wide_clearance: float = 0.0
     min_width: float = 0.002
     max_candidates: int = 20
     seed: int = 0
@@ -98,6 +100,9 @@ class GraspSettings:
     # A grasp whose hand or fingers come this close to an observed point of another object is ranked last:
     # the motion planner sees those points as 1 cm voxels (up to 1.7 cm from the point).
     cloud_clearance: float = 0.015
+
+
+RECONSTRUCTED_GRASPS = GraspSettings(wide_clearance=0.012)
 
 
 @dataclass(frozen=True)

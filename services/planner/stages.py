@@ -104,8 +104,9 @@ def _inputs(ctx, state: State) -> _Inputs | str:
 def feasibility(ctx, state: State, item: str | None) -> dict:
     """The closed loop's check of the chosen tool (grasp, reach, function-part geometry) before planning;
     ``feasible`` None (the reason says why) when there is nothing to check against."""
+    from services.planner.config import RECONSTRUCTED_GRASPS
     from services.planner.feasibility import check_feasibility
-    from services.planner.grasps import grasps_to_arrays
+    from services.planner.grasps import AntipodalSampler, grasps_to_arrays
 
     inp = _inputs(ctx, state)
     if isinstance(inp, str):
@@ -116,6 +117,7 @@ def feasibility(ctx, state: State, item: str | None) -> dict:
         point_cloud=inp.cloud,
         start_q=inp.robot.start_q,
         table_z=inp.robot.table_z,
+        sampler=AntipodalSampler(RECONSTRUCTED_GRASPS),
     )
     stored = ctx.artifacts.put_arrays(**grasps_to_arrays(v.grasps)) if v.grasps else None
     return FeasibilityOut(
@@ -136,7 +138,8 @@ def _from_check(ctx, state: State) -> tuple[int, list | None]:
 
 
 def plan(ctx, state: State, item: str | None) -> dict:
-    from services.planner.config import MotionSettings
+    from services.planner.config import RECONSTRUCTED_GRASPS, MotionSettings
+    from services.planner.grasps import AntipodalSampler
     from services.planner.tool_use import plan_tool_use
 
     inp = _inputs(ctx, state)
@@ -150,6 +153,7 @@ def plan(ctx, state: State, item: str | None) -> dict:
         point_cloud=inp.cloud,
         first_attempt=first,
         grasps=grasps,
+        sampler=AntipodalSampler(RECONSTRUCTED_GRASPS),  # the meshes are reconstructions: open wider
         start_q=inp.robot.start_q,
         table_z=inp.robot.table_z,
     )

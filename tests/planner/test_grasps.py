@@ -111,15 +111,17 @@ def test_a_walled_bottle_is_held_across_its_outside_not_pinched_across_one_wall(
 
 
 def test_the_fingers_open_wide_where_they_clear_the_scene_and_narrow_where_they_do_not():
-    """A chopstick alone: every grasp opens 12 mm beyond each side of it (a reconstruction that far off still
-    gets closed on). Low boxes 34 mm from both its sides (a finger is up to 26.5 mm thick): some grasps
+    """A chopstick alone, planned as a reconstruction: every grasp opens 12 mm beyond each side of it (a
+    tool that far off its modelled pose still gets closed on); planned as exact geometry, 4 mm. Low boxes 34 mm from both its sides (a finger is up to 26.5 mm thick): some grasps
     open the narrow 4 mm, each only where the wide opening would put a finger into a box, and every grasp's
     open fingers clear the boxes (checked independently)."""
-    from services.planner.config import GraspSettings
+    from services.planner.config import RECONSTRUCTED_GRASPS, GraspSettings
 
     m, tm = _placed("chopstick")
     pts, nrm = _part_points(m, tm, "chopstick")
-    cfg = GraspSettings()
+    exact = AntipodalSampler(GraspSettings()).sample(tm, pts, nrm, obstacles=[])
+    assert all(g.opening == pytest.approx(g.width / 2 + 0.004) for g in exact)  # exact geometry: 4 mm
+    cfg = RECONSTRUCTED_GRASPS
     alone = AntipodalSampler(cfg).sample(tm, pts, nrm, obstacles=[])
     assert alone
     for g in alone:

@@ -35,6 +35,12 @@ from services.planner.config import GraspSettings
 ASSETS = PANDA_DIR
 
 
+def finger_opening(width: float, clearance: float) -> float:
+    """Per-finger joint position (m) that leaves ``clearance`` m beside each side of a part ``width`` m wide
+    (at most the Panda's 0.04)."""
+    return float(min(MAX_OPENING / 2, width / 2 + clearance))
+
+
 @dataclass
 class Grasp:
     """``T_world_ee`` (4, 4) of panda_hand; ``width`` m between the contacts; contact points (2, 3); score."""
@@ -48,7 +54,7 @@ class Grasp:
     @property
     def opening(self) -> float:
         """Per-finger joint position (m) to command before closing: half the width plus the clearance."""
-        return float(min(MAX_OPENING / 2, self.width / 2 + self.details.get("clearance", 0.004)))
+        return finger_opening(self.width, self.details.get("clearance", 0.004))
 
     @property
     def tcp(self) -> np.ndarray:
@@ -336,6 +342,9 @@ class AntipodalSampler:
     ) -> list[Grasp]:
         cfg = self.cfg
         depths = cfg.contact_depths if fallback else (TCP_Z,)
+        clearances = (
+            (cfg.wide_clearance, cfg.clearance) if cfg.wide_clearance > cfg.clearance else (cfg.clearance,)
+        )
         grasps: list[Grasp] = []
         for j in order:
             a, b, w, anti, needs_fallback = candidates[j]
@@ -360,7 +369,7 @@ class AntipodalSampler:
                     clear = next(
                         (
                             k
-                            for k in dict.fromkeys((max(cfg.wide_clearance, cfg.clearance), cfg.clearance))
+                            for k in clearances
                             if (table_height is None or not self._below_table(T, w, table_height, k))
                             and not self._collides(manager, T, w, k)
                         ),
@@ -387,13 +396,13 @@ class AntipodalSampler:
         return grasps
 
     def _collides(self, manager: _World, T: np.ndarray, width: float, clearance: float) -> bool:
-        for mesh, pose in self.gripper.parts(T, min(MAX_OPENING / 2, width / 2 + clearance)):
+        for mesh, pose in self.gripper.parts(T, finger_opening(width, clearance)):
             if manager.hits(self.gripper.bvh(mesh), pose):
                 return True
         return False
 
     def _below_table(self, T: np.ndarray, width: float, z: float, clearance: float) -> bool:
-        for mesh, pose in self.gripper.parts(T, min(MAX_OPENING / 2, width / 2 + clearance)):
+        for mesh, pose in self.gripper.parts(T, finger_opening(width, clearance)):
             v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
             if v[:, 2].min() < z + 0.0005:
                 return True

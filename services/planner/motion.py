@@ -18,14 +18,13 @@ import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
 from services.common.errors import InvalidInputError
-from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF, Kinematics, start_configuration
+from services.common.robot import ARM_JOINTS, HAND_LINKS, SRDF, URDF, start_configuration
 from services.planner.config import MotionSettings
 from services.planner.grasps import Grasp
 
@@ -53,14 +52,12 @@ class Trajectory:
         }
 
 
-@lru_cache(maxsize=1)
-def _kinematics() -> Kinematics:
-    return Kinematics(URDF)
-
-
 def _hand_position(q: np.ndarray) -> np.ndarray:
-    """(3,) m, base frame: the ``panda_hand`` origin at arm joints ``q`` (7,)."""
-    return _kinematics().fk(np.asarray(q)[:7])["panda_hand"][:3, 3]
+    """(3,) m, base frame: the ``panda_hand`` origin at arm joints ``q`` (7,), by the process's shared
+    :func:`services.planner.check.panda_model`."""
+    from services.planner.check import panda_model  # check imports this module
+
+    return panda_model().fk(np.asarray(q)[:7])["panda_hand"][:3, 3]
 
 
 def slowed(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 import trimesh
@@ -114,8 +115,10 @@ def plan_tool_use(
     others = obstacle_points(obstacles, point_cloud)
     t0 = time.perf_counter()
 
+    @cache
     def plan_for(variant: int):
-        """The key poses of one variant, on this call's regions, points and target."""
+        """The key poses of one variant, on this call's regions, points and target (once per variant: the
+        screen, the speed limits and the result all ask)."""
         return key_poses(
             task, grasp_region, tool_fn, target_fn, s, variant, sweep_direction, tool_pts, others, target
         )

@@ -28,6 +28,22 @@ def _region(m, tm, part, n=3000):
     )
 
 
+def _recheck(model, out, tool, target):
+    """The independent FK + FCL check of a plan's trajectory; tool-target contact is the task from the
+    pre-pose (the fifth segment) on."""
+    traj = out.motion.trajectory
+    return check_trajectory(
+        model,
+        traj,
+        {"target": target},
+        tool=tool,
+        T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
+        allow_tool_with=("target",),
+        interaction_from=traj.segments[4][1],
+        finger=out.motion.finger_opening,
+    )
+
+
 CASES = {
     "pound": (("hammer", "handle", "head", (0.45, 0.25), 0.3), ("peg", "head", (0.55, -0.1))),
     "cut": (("cleaver", "handle", "blade", (0.40, 0.25), -0.2), ("cake", "frosting", (0.55, -0.1))),
@@ -63,17 +79,7 @@ def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(
         hand = [model.fk(q)["panda_hand"] for q in traj.positions[a - 1 : b]]
         off_m, off_deg = off_screw_path(hand[1:], hand[0], hand[-1])
         assert off_m < 0.021 and off_deg < 10.5, (name, off_m, off_deg)
-    inter = traj.segments[4][1]  # from the pre-pose on, tool-target contact is the task
-    rep = check_trajectory(
-        model,
-        traj,
-        {"target": target},
-        tool=tool,
-        T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
-        allow_tool_with=("target",),
-        interaction_from=inter,
-        finger=out.motion.finger_opening,
-    )
+    rep = _recheck(model, out, tool, target)
     assert rep.collision_free, rep.first_collision
 
 
@@ -109,16 +115,7 @@ def test_a_ball_is_pushed_no_faster_than_the_roll_speed_on_a_straight_collision_
     assert off_screw_path(hand[1:], hand[0], hand[-1])[0] < 0.021
     d, ang = pose_error(model, traj.positions[b - 1], out.ee_poses[-1][1])
     assert d < 0.005 and ang < 2.0
-    rep = check_trajectory(
-        model,
-        traj,
-        {"target": ball},
-        tool=tool,
-        T_hand_tool=np.linalg.inv(out.grasp.T_world_ee),
-        allow_tool_with=("target",),
-        interaction_from=traj.segments[4][1],
-        finger=out.motion.finger_opening,
-    )
+    rep = _recheck(model, out, tool, ball)
     assert rep.collision_free, rep.first_collision
 
 

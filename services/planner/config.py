@@ -126,6 +126,11 @@ class MotionSettings:
     # Under the 5 mm a sweep keeps off the table at its pre-pose; a pre-pose nearer something than that is
     # planned to with the tool as it is. 0: the mesh as it is.
     tool_margin: float = 0.004
+    # A pair whose planned trajectory the independent re-check rejects is planned again with another seed
+    # this many times before the next pair: the time parameterisation smooths RRT's checked polyline into a
+    # spline that can cut a corner through something (cut scene 16 of bench/planning.py: the only pair that
+    # passed the screen grazed the dough on the way to the pre-cut pose).
+    recheck_replans: int = 2
 
 
 class FeasibilitySettings(BaseSettings):

@@ -424,7 +424,8 @@ class PandaPlanner:
         ik = IKScreen(self.world(None, target, obstacles, point_cloud, table, table_z), q, seed=cfg.seed)
         clear = ToolClearance(tool, target, obstacles, point_cloud)
         screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear)
-        carried = grown(tool, cfg.tool_margin) if cfg.tool_margin > 0 else None  # once for every pair
+        # The margins to try, largest first, grown once for every pair (see :meth:`_planned`).
+        carried = [grown(tool, m) for m in (cfg.tool_margin, cfg.tool_margin / 4) if m > 0]
         order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
 
         def result(ok: bool, *extra) -> MotionResult:
@@ -442,24 +443,40 @@ class PandaPlanner:
                 continue
             attempt += 1
             ee = [(n, M @ grasp.T_world_ee) for n, M in screen.motions(variant)]
-            import mplib
-
-            mplib.set_global_seed(cfg.seed + attempt)
-            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried)
-            if isinstance(res, dict) and carried is not None and res["step"] == ee[0][0]:
-                # The pre-pose itself is nearer something than the margin: plan as without one.
-                mplib.set_global_seed(cfg.seed + attempt)
-                res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z)
-            if isinstance(res, Trajectory) and speed_limits is not None:
-                res = slowed(res, speed_limits(variant), _hand_position)
-            if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
-                res = {"step": "re-check", "reason": why}
+            for replan in range(cfg.recheck_replans + 1):
+                seed = cfg.seed + attempt + 1000 * replan  # replan 0: the seed it always had
+                res = self._planned(
+                    q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried, seed
+                )
+                if isinstance(res, Trajectory) and speed_limits is not None:
+                    res = slowed(res, speed_limits(variant), _hand_position)
+                if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
+                    res = {"step": "re-check", "reason": why, "replans": replan}
+                    if time.perf_counter() - t0 < cfg.timeout:
+                        continue  # the pair is feasible, the path was not: plan it again, another seed
+                break
             if isinstance(res, Trajectory):
                 r = result(True, res, grasp, ee, variant)
                 r.finger_opening = grasp.opening
                 return r
             failures.append({"attempt": attempt, "grasp": gi, "variant": variant, **res})
         return result(False, None, None, [], None)
+
+    def _planned(
+        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried, seed: int
+    ) -> Trajectory | dict:
+        """One :meth:`_attempt` with mplib/OMPL seeded by ``seed``, the tool carried to the pre-pose grown by
+        the first margin in ``carried`` (meshes, largest margin first) with which the pre-pose is reachable,
+        else as it is: a pre-pose nearer something than 4 mm is planned to with 1 mm (a transfer planned
+        with none grazed the dough and the scoop on cut scene 16 of bench/planning.py)."""
+        import mplib
+
+        for mesh in [*carried, None]:
+            mplib.set_global_seed(seed)
+            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, mesh)
+            if not (isinstance(res, dict) and mesh is not None and res["step"] == ee[0][0]):
+                return res
+        return res
 
     def start_problem(self, q, tool, target, obstacles, point_cloud, table, table_z=0.0) -> str | None:
         """Why the start configuration ``q`` (9,) cannot be planned from (the arm already touches the table,

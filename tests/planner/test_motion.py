@@ -264,7 +264,8 @@ def test_grown_moves_the_surface_out_by_the_margin():
 
 def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
     """The pre-pose holds the hammer 6 mm over a box: carried with a 4 mm margin, the path keeps 4 mm from
-    the box; with a 1 cm margin the pre-pose is planned to with the tool as it is (no plan otherwise)."""
+    the box; with a 1 cm margin the pre-pose is planned to with the second rung, a quarter of it (2.5 mm),
+    and the path keeps that; with 3 cm (second rung 7.5 mm) with the tool as it is (no plan otherwise)."""
     from services.planner.grasps import AntipodalSampler
     from services.planner.motion import PandaPlanner
 
@@ -279,10 +280,10 @@ def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
     box.apply_translation([(x0 + x1) / 2, (y0 + y1) / 2 - 0.25, z0 + 0.2 - 0.006 - 0.025])
     moves = [("pre-pound", up), ("pound", translation([0.0, -0.25, 0.22]))]
     out = {}
-    for m in (0.004, 0.01):
+    for m in (0.004, 0.01, 0.03):
         cfg = MotionSettings(tool_margin=m, variants=1, max_attempts=3, timeout=20.0)
         out[m] = PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves, [box])
-    assert out[0.004].success and out[0.01].success
+    assert all(res.success for res in out.values())
     model = PandaModel()
     cm = trimesh.collision.CollisionManager()
     cm.add_object("box", box)
@@ -295,5 +296,38 @@ def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
             for q in res.trajectory.positions[a:b]
         ]
         assert gaps[-1] == pytest.approx(0.006, abs=0.001)  # the pre-pose, 6 mm over the box
-        if m == 0.004:
-            assert min(gaps) >= 0.004 - 0.0005  # never nearer on the way than the margin
+        if m < 0.03:  # never nearer on the way than the margin the pre-pose allows
+            assert min(gaps) >= {0.004: 0.004, 0.01: 0.0025}[m] - 0.0005
+
+
+def test_a_path_the_re_check_rejects_is_planned_again_for_the_same_pair():
+    """The validator rejects the first path: the same (grasp, variant) pair is planned again with another
+    seed and that path returned; with no replans allowed the pair fails with the re-check's reason."""
+    from services.planner.grasps import AntipodalSampler
+    from services.planner.motion import PandaPlanner
+
+    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
+    tm_, tool = _placed(tc, tat, tyaw)
+    _, target = _placed(gc, gat)
+    g = _region(tm_, tool, gp)
+    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    moves = [("pre-pound", translation([0.0, -0.25, 0.2])), ("pound", translation([0.0, -0.25, 0.18]))]
+    seen: list[np.ndarray] = []
+
+    def reject_first(traj, grasp):
+        seen.append(traj.positions.copy())
+        return "rejected by the test" if len(seen) == 1 else None
+
+    cfg = MotionSettings(variants=1, max_attempts=1, timeout=30.0)
+    res = PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves, validator=reject_first)
+    assert res.success and len(seen) == 2 and not res.failures
+    np.testing.assert_array_equal(res.trajectory.positions, seen[1])
+    assert seen[0].shape != seen[1].shape or not np.array_equal(
+        seen[0], seen[1]
+    )  # another seed, another path
+
+    seen.clear()
+    cfg = MotionSettings(variants=1, max_attempts=1, timeout=30.0, recheck_replans=0)
+    res = PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves, validator=reject_first)
+    assert not res.success and len(seen) == 1
+    assert res.failures[0]["step"] == "re-check" and res.failures[0]["reason"] == "rejected by the test"

@@ -99,6 +99,8 @@ class Panda:
         if missing:
             raise InvalidInputError("robot", f"the Panda URDF lacks joints {missing}")
         self.links = {lk.name: lk for lk in self.robot.get_links()}
+        # Each link's collision-shape wrappers, kept alive so that their ids identify them in contacts.
+        self.link_shapes = {name: list(lk.get_collision_shapes()) for name, lk in self.links.items()}
         mat = world.sapien.physx.PhysxMaterial(s.finger_friction, s.finger_friction, 0.0)
         for name in FINGER_LINKS:
             for shape in self.links[name].get_collision_shapes():
@@ -149,6 +151,8 @@ class PhysicsWorld:
         self.panda: Panda | None = None
         self.time = 0.0
         self._drives: list = []
+        self._steps = 0
+        self._raw: tuple[int, list] = (-1, [])  # (step, this step's contacts) for every query of one step
 
     # ----------------------------------------------------------------------------------------- building
     def add_body(
@@ -213,6 +217,7 @@ class PhysicsWorld:
             self.panda.compensate()
         self.scene.step()
         self.time += self.settings.timestep
+        self._steps += 1
 
     def settle(self, seconds: float) -> None:
         for _ in range(round(seconds / self.settings.timestep)):
@@ -220,39 +225,64 @@ class PhysicsWorld:
 
     def contacts(self, a: Body | str, b: Body | str | None = None) -> list[Contact]:
         """This step's contacts of ``a`` (a body, or a Panda link / ``ground`` by name) with ``b`` (same;
-        None: anything). Forces are impulse / timestep, summed per shape pair."""
+        None: anything). Forces are impulse / timestep, summed per shape pair. Bodies and links are matched
+        by their shapes' ids (the wrappers are kept alive), the ground by its entity's name; SAPIEN's contact
+        list is read once per step however many queries ask."""
         dt = self.settings.timestep
+        if self._raw[0] != self._steps:
+            raw = []
+            for c in self.scene.get_contacts():
+                s0, s1 = c.shapes
+                raw.append((id(s0), id(s1), (s0, s1), c))
+            self._raw = (self._steps, raw)
+        ids_a, ids_b = self._shape_ids(a), None if b is None else self._shape_ids(b)
         out = []
-        for c in self.scene.get_contacts():
-            ents = [x.entity for x in c.bodies]
-            names = [e.name for e in ents]
-            ia = self._match(a, names)
+        for i0, i1, shapes, c in self._raw[1]:
+            if ids_a is not None:
+                ia = 0 if i0 in ids_a else 1 if i1 in ids_a else None
+            else:
+                ia = self._side(a, c, (0, 1))
             if ia is None:
                 continue
             ib = 1 - ia
-            if b is not None and self._match(b, [names[ib]] * 2) is None:
+            if b is not None:
+                if ids_b is not None:
+                    if (i1 if ib else i0) not in ids_b:
+                        continue
+                elif self._side(b, c, (ib,)) is None:
+                    continue
+            points = c.points
+            if not points:
                 continue
-            imp = np.sum([p.impulse for p in c.points], axis=0) if c.points else np.zeros(3)
-            if not len(c.points):
-                continue
+            imp = np.sum([p.impulse for p in points], axis=0)
             f = float(np.linalg.norm(imp)) / dt
-            n = np.asarray(c.points[0].normal, dtype=np.float64) * (1 if ia == 0 else -1)
-            pt = np.mean([p.position for p in c.points], axis=0)
+            n = np.asarray(points[0].normal, dtype=np.float64) * (1 if ia == 0 else -1)
+            pt = np.mean([p.position for p in points], axis=0)
             out.append(
                 Contact(
                     f,
                     n,
                     np.asarray(pt, dtype=np.float64),
-                    self._part(a, c.shapes[ia]),
-                    self._part(b, c.shapes[ib]),
+                    self._part(a, shapes[ia]),
+                    self._part(b, shapes[ib]),
                 )
             )
         return out
 
-    def _match(self, who: Body | str, names: list[str]) -> int | None:
+    def _shape_ids(self, who: Body | str) -> set[int] | None:
+        """The ids of a body's or a Panda link's collision shapes; None for what is matched by name."""
+        if isinstance(who, Body):
+            return who.shape_part.keys()  # type: ignore[return-value]
+        if self.panda is not None and who in self.panda.link_shapes:
+            return {id(sh) for sh in self.panda.link_shapes[who]}
+        return None
+
+    @staticmethod
+    def _side(who: Body | str, c, sides: tuple[int, ...]) -> int | None:
+        """Which of ``sides`` of contact ``c`` the entity named ``who`` is on, or None."""
         name = who.name if isinstance(who, Body) else who
-        for i, n in enumerate(names):
-            if n == name:
+        for i in sides:
+            if c.bodies[i].entity.name == name:
                 return i
         return None
 

@@ -148,8 +148,8 @@ def worker(
         beat.stop()
 
     @signals.task_postrun.connect(weak=False)
-    def _trim(**_: object) -> None:  # a task's freed heap goes back to the OS (services.common.memory)
-        trim_heap()
+    def _trim(**_: object) -> None:  # freed heap goes back to the OS (services.common.memory)
+        trim_heap(settings.trim_interval)
 
     node = name or f"grow2-{'-'.join(qs)}@%h"
     celery.worker_main(

@@ -12,7 +12,10 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import gc
+import time
 from functools import lru_cache
+
+_last = [float("-inf")]  # when the heap was last trimmed (time.monotonic(), s)
 
 
 @lru_cache(maxsize=1)
@@ -28,9 +31,15 @@ def _libc():
         return None
 
 
-def trim_heap() -> bool:
+def trim_heap(min_interval: float = 0.0) -> bool:
     """Collect garbage, then return free heap pages to the OS (glibc ``malloc_trim(0)``); False where the
-    C library has no ``malloc_trim``."""
+    C library has no ``malloc_trim``, or when the last trim was less than ``min_interval`` s ago (a full
+    ``gc.collect`` of a warm worker's heap costs about 0.25 s: a worker that trimmed after each of an
+    episode's dozen stage tasks spent 7 % of its time there)."""
+    now = time.monotonic()
+    if now - _last[0] < min_interval:
+        return False
+    _last[0] = now
     gc.collect()
     lib = _libc()
     if lib is None:

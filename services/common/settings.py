@@ -54,6 +54,12 @@ class Settings(BaseSettings):
     benchmark_window: int = Field(
         0, ge=0, le=256, description="episodes in flight per benchmark; 0: twice the live simulator workers"
     )
+    trim_interval: float = Field(
+        5.0,
+        ge=0,
+        description="a worker collects garbage and gives freed heap back to the OS after a task at most this "
+        "often (s; 0: after every task)",
+    )
     job_ttl: float = Field(7 * 86400.0, gt=0, description="how long job records and events are kept")
     artifact_max_age: float = Field(7 * 86400.0, gt=0, description="retention: artifacts unused this long go")
     artifact_max_bytes: int = Field(50 * 2**30, ge=2**20, description="retention: the store's size limit")

@@ -22,3 +22,10 @@ def test_trim_gives_freed_heap_pages_back():
     assert before - after > 100, (before, after)
     del chunks
     trim_heap()
+
+
+@pytest.mark.skipif(not glibc, reason="malloc_trim is glibc's")
+def test_a_trim_within_the_interval_of_the_last_is_skipped():
+    assert trim_heap() is True
+    assert trim_heap(min_interval=3600.0) is False  # the one just made is within the hour
+    assert trim_heap(min_interval=0.0) is True

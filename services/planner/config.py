@@ -158,5 +158,9 @@ class FeasibilitySettings(BaseSettings):
         "container measured 1 %–11 % and a hook 49 %; set it where meshes have inner surfaces",
     )
     reach_pairs: int = Field(
-        40, ge=1, description="(grasp, key-pose variant) pairs tried for reach (the planner's 40 attempts)"
+        200,
+        ge=1,
+        description="(grasp, key-pose variant) pairs IK-screened for reach (about 35 ms each); the planner "
+        "screens every pair within its timeout: with 40 the cleaver of cut scene 3, reachable at its "
+        "197th screened pair, was rejected and a ladle chosen",
     )

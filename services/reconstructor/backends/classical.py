@@ -23,6 +23,7 @@ from scipy.spatial import ConvexHull
 
 from services.common.camera import Intrinsics, project
 from services.common.errors import InvalidInputError
+from services.common.geometry import orient_outward
 from services.reconstructor.backends.base import Reconstruction
 
 
@@ -145,6 +146,9 @@ class ClassicalReconstructor:
             mesh.remove_degenerate_triangles()
             mesh.remove_unreferenced_vertices()
             V, F = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+        # Neither the alpha shape nor the hull winds its triangles consistently: every normal downstream
+        # (grasp rays, contact faces, regions) needs them outward.
+        F, flipped = orient_outward(V, F)
         meta = {
             "oracle": False,
             "method": method,
@@ -152,5 +156,6 @@ class ClassicalReconstructor:
             "observed_points": len(pts),
             "carved_points": carved,
             "voxel": voxel,
+            "faces_reoriented": flipped,
         }
         return Reconstruction(V, F, self.name, meta)

@@ -3,7 +3,7 @@ import pytest
 
 from services.common.camera import Intrinsics, look_at
 from services.common.errors import InvalidInputError
-from services.common.geometry import depth_to_meters, masked_crop, point_map, to_world
+from services.common.geometry import depth_to_meters, masked_crop, orient_outward, point_map, to_world
 
 K = Intrinsics(fx=100.0, fy=100.0, cx=31.5, cy=23.5, width=64, height=48)
 
@@ -67,3 +67,43 @@ def test_bad_inputs_name_the_field(kwargs, field):
 def test_depth_must_be_two_dimensional():
     with pytest.raises(InvalidInputError, match="depth"):
         depth_to_meters(np.ones((4, 4, 1)))
+
+
+def _outward(V, F, centre):
+    """Each face's normal points away from ``centre`` (a convex piece's inside point)."""
+    tri = V[F]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return np.einsum("ij,ij->i", n, tri.mean(axis=1) - centre) > 0
+
+
+def test_orient_outward_rewinds_scrambled_faces_of_closed_and_open_pieces():
+    """Two boxes, one with 40 % of its faces flipped, the other wholly inside out, and a box without its
+    top (an open shell, like an alpha shape's surface): every face comes back facing away from its own
+    box's centre, and the count says how many were turned."""
+    import trimesh
+
+    rng = np.random.default_rng(0)
+    a = trimesh.creation.box((0.1, 0.2, 0.3))
+    b = trimesh.creation.box((0.05, 0.05, 0.05))
+    b.apply_translation([1.0, 0.0, 0.0])
+    c = trimesh.creation.icosphere(2, 0.04)
+    c.apply_translation([0.0, 1.0, 0.0])
+    Fa = a.faces.copy()
+    bad = rng.random(len(Fa)) < 0.4
+    Fa[bad] = Fa[bad][:, ::-1]
+    Fb = b.faces[:, ::-1] + len(a.vertices)
+    keep = c.face_normals[:, 2] < 0.5  # the sphere's top cap removed: an open bowl
+    Fc = c.faces[keep].copy()
+    flipped_c = rng.random(len(Fc)) < 0.5
+    Fc[flipped_c] = Fc[flipped_c][:, ::-1]
+    V = np.concatenate([a.vertices, b.vertices, c.vertices])
+    F = np.concatenate([Fa, Fb, Fc + len(a.vertices) + len(b.vertices)])
+    out, k = orient_outward(V, F)
+    na, nb = len(Fa), len(Fb)
+    assert _outward(V, out[:na], [0, 0, 0]).all()
+    assert _outward(V, out[na : na + nb], [1.0, 0, 0]).all()
+    assert _outward(V, out[na + nb :], [0, 1.0, 0]).all()
+    assert k == bad.sum() + nb + flipped_c.sum()
+    again, k2 = orient_outward(V, out)
+    np.testing.assert_array_equal(again, out)
+    assert k2 == 0

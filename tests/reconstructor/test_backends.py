@@ -96,6 +96,8 @@ def test_classical_mesh_covers_the_observed_surface_and_reaches_the_table(observ
     assert np.median(d) < 0.003
     n, dd = np.array(rec.metadata["support_plane"][:3]), rec.metadata["support_plane"][3]
     assert (rec.vertices @ n + dd).min() < 0.006  # extruded down to the table plane
+    mesh = trimesh.Trimesh(rec.vertices, rec.faces, process=False)
+    assert mesh.is_winding_consistent and mesh.volume > 0  # every normal downstream reads them outward
     with pytest.raises(InvalidInputError, match="mask"):
         ClassicalReconstructor().reconstruct(obs.rgb[0], pm, np.zeros_like(mask), s.intrinsics)
 

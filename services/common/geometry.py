@@ -213,7 +213,6 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     from collections import deque
 
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
 
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64).copy()
@@ -228,39 +227,34 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
         iu, iv = np.argmax(rows == u[:, None], axis=1), np.argmax(rows == v[:, None], axis=1)
         return (iu + 1) % 3 == iv
 
-    flip = np.zeros(n, dtype=bool)
+    fl, comp = [False] * n, [-1] * n  # flip, connected piece
+    ptr, nbr, odd = [0] * (n + 1), [], []
     if len(adj):
         same = forward(adj[:, 0], edges[:, 0], edges[:, 1]) == forward(adj[:, 1], edges[:, 0], edges[:, 1])
         a, b = np.concatenate([adj[:, 0], adj[:, 1]]), np.concatenate([adj[:, 1], adj[:, 0]])
         w = np.tile(same, 2).astype(np.int8) + 1  # 2: the faces disagree, one must flip (no stored zeros)
         G = coo_matrix((w, (a, b)), shape=(n, n)).tocsr()
         ptr, nbr, odd = G.indptr.tolist(), G.indices.tolist(), (G.data % 2 == 0).tolist()
-        fl, seen = [False] * n, [False] * n
-        for start in range(n):  # breadth first over every piece: parents are set before their children
-            if seen[start]:
-                continue
-            seen[start] = True
-            queue = deque([start])
-            while queue:
-                f = queue.popleft()
-                for k in range(ptr[f], ptr[f + 1]):
-                    g = nbr[k]
-                    if not seen[g]:
-                        seen[g] = True
-                        fl[g] = fl[f] ^ odd[k]
-                        queue.append(g)
-        flip = np.asarray(fl, dtype=bool)
+    pieces = 0
+    for start in range(n):  # breadth first over every piece: parents are set before their children
+        if comp[start] >= 0:
+            continue
+        comp[start] = pieces
+        queue = deque([start])
+        while queue:
+            f = queue.popleft()
+            for k in range(ptr[f], ptr[f + 1]):
+                g = nbr[k]
+                if comp[g] < 0:
+                    comp[g] = pieces
+                    fl[g] = fl[f] ^ odd[k]
+                    queue.append(g)
+        pieces += 1
+    flip, labels = np.asarray(fl, dtype=bool), np.asarray(comp)
     F[flip] = F[flip][:, ::-1]
     # Each connected piece outward: the sign of its volume (about its own centroid).
-    m = trimesh.Trimesh(V, F, process=False)
-    ncomp, labels = connected_components(
-        coo_matrix(
-            (np.ones(len(m.face_adjacency)), (m.face_adjacency[:, 0], m.face_adjacency[:, 1])), shape=(n, n)
-        ),
-        directed=False,
-    )
     tri = V[F]
-    for c in range(ncomp):
+    for c in range(pieces):
         sel = labels == c
         t = tri[sel] - tri[sel].reshape(-1, 3).mean(axis=0)
         if np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() < 0:

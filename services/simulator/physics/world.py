@@ -101,9 +101,10 @@ class Panda:
         self.links = {lk.name: lk for lk in self.robot.get_links()}
         # Each link's collision-shape wrappers, kept alive so that their ids identify them in contacts.
         self.link_shapes = {name: list(lk.get_collision_shapes()) for name, lk in self.links.items()}
+        self.link_shape_ids = {name: {id(sh) for sh in shapes} for name, shapes in self.link_shapes.items()}
         mat = world.sapien.physx.PhysxMaterial(s.finger_friction, s.finger_friction, 0.0)
         for name in FINGER_LINKS:
-            for shape in self.links[name].get_collision_shapes():
+            for shape in self.link_shapes[name]:
                 shape.set_physical_material(mat)
         for n in ARM_JOINTS:
             self.joints[n].set_drive_property(s.arm_stiffness, s.arm_damping, s.arm_force_limit)
@@ -233,24 +234,23 @@ class PhysicsWorld:
             raw = []
             for c in self.scene.get_contacts():
                 s0, s1 = c.shapes
-                raw.append((id(s0), id(s1), (s0, s1), c))
+                raw.append(((id(s0), id(s1)), (s0, s1), c))
             self._raw = (self._steps, raw)
         ids_a, ids_b = self._shape_ids(a), None if b is None else self._shape_ids(b)
         out = []
-        for i0, i1, shapes, c in self._raw[1]:
+        for pair, shapes, c in self._raw[1]:
+            # Inline for shape ids (every query of every step walks every contact), by name otherwise.
             if ids_a is not None:
-                ia = 0 if i0 in ids_a else 1 if i1 in ids_a else None
+                ia = 0 if pair[0] in ids_a else 1 if pair[1] in ids_a else None
             else:
                 ia = self._side(a, c, (0, 1))
             if ia is None:
                 continue
             ib = 1 - ia
-            if b is not None:
-                if ids_b is not None:
-                    if (i1 if ib else i0) not in ids_b:
-                        continue
-                elif self._side(b, c, (ib,)) is None:
-                    continue
+            if b is not None and (
+                pair[ib] not in ids_b if ids_b is not None else self._side(b, c, (ib,)) is None
+            ):
+                continue
             points = c.points
             if not points:
                 continue
@@ -273,8 +273,8 @@ class PhysicsWorld:
         """The ids of a body's or a Panda link's collision shapes; None for what is matched by name."""
         if isinstance(who, Body):
             return who.shape_part.keys()  # type: ignore[return-value]
-        if self.panda is not None and who in self.panda.link_shapes:
-            return {id(sh) for sh in self.panda.link_shapes[who]}
+        if self.panda is not None and who in self.panda.link_shape_ids:
+            return self.panda.link_shape_ids[who]
         return None
 
     @staticmethod

@@ -68,12 +68,30 @@ class KeyPoseSettings(BaseSettings):
         description="how far a target that rolls runs on after a push at roll_push_speed (m), taken off the "
         "push: 0-3.4 cm for the scene kit's balls in SAPIEN",
     )
-    pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
+    pour_height: float = Field(0.10, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
     )
     pre_pour_tilt_deg: float = Field(30.0, ge=0, le=90)
     post_pour_tilt_deg: float = Field(90.0, ge=0, le=135)
+    pour_empty_tilt_deg: float = Field(
+        100.0,
+        ge=0,
+        le=180,
+        description="least turn (deg) of the vessel's opening from world up at the post-pour pose (a vessel "
+        "stands opening up when it is grasped). A pour direction near horizontal (a pan's, from its centroid "
+        "to its far rim) tilted to straight down holds the pan upright on its edge, and its wall keeps the "
+        "content in",
+    )
+    pour_max_cover: float = Field(
+        0.1,
+        ge=0,
+        le=1,
+        description="share of the vessel's opening the hand may lie over (within pour_cover_height above "
+        "it) before a grasp is tried after those that leave it clear: a palm over a mug's mouth is a lid "
+        "once the mug is tipped",
+    )
+    pour_cover_height: float = Field(0.15, gt=0, description="how far above the opening a hand covers it (m)")
     pour_tip_fraction: float = Field(
         0.25, gt=0, le=1, description="share of the function region that is the spout"
     )

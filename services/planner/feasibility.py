@@ -112,7 +112,7 @@ def check_feasibility(
         ToolClearance,
         pair_order,
     )
-    from services.planner.tool_use import obstacle_points, surface_points
+    from services.planner.tool_use import grasp_demotion, obstacle_points, surface_points
 
     s = settings or FeasibilitySettings()
     ks = (key_settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
@@ -134,6 +134,7 @@ def check_feasibility(
             [target],
             table_height=table_z,
             cloud=point_cloud,
+            demote=grasp_demotion(task, tool_fn, ks),
         )
     except InvalidInputError:
         checks["grasp"] = {"grasps": 0, "antipodal_pairs": 0}

@@ -19,6 +19,7 @@ centre.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -93,7 +94,8 @@ def grasps_from_arrays(a: dict[str, np.ndarray]) -> list[Grasp]:
 
 class GraspSampler(Protocol):
     """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles, table_height,
-    cloud) → ranked grasps``; ``cloud`` (M, 3): observed points of the other objects (world), or None."""
+    cloud, demote) → ranked grasps``; ``cloud`` (M, 3): observed points of the other objects (world), or
+    None; ``demote``: grasps the task would rather not use (ranked after the others), or None."""
 
     def sample(
         self,
@@ -103,6 +105,7 @@ class GraspSampler(Protocol):
         obstacles: list[trimesh.Trimesh],
         table_height: float | None = 0.0,
         cloud: np.ndarray | None = None,
+        demote: Callable[[Grasp], bool] | None = None,
     ) -> list[Grasp]: ...
 
 
@@ -201,11 +204,14 @@ class AntipodalSampler:
         obstacles: list[trimesh.Trimesh],
         table_height: float | None = 0.0,
         cloud: np.ndarray | None = None,
+        demote: Callable[[Grasp], bool] | None = None,
     ) -> list[Grasp]:
         """Ranked grasps (best first, at most ``max_candidates``). ``cloud`` (M, 3), world frame: observed
         points of the other objects, which the motion planner sees as occupied voxels; a grasp whose hand
         or fingers come within ``cloud_clearance`` of one of them is ranked after every grasp clear of
-        them (kept: the planner's voxels, not this test, have the last word)."""
+        them (kept: the planner's voxels, not this test, have the last word). ``demote``: a grasp it
+        holds for is ranked after every grasp it does not (before the cut to ``max_candidates``), and that
+        comes before the cloud's order: the task's reason (a hand over a vessel's mouth) is known to fail."""
         cfg = self.cfg
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
@@ -276,6 +282,9 @@ class AntipodalSampler:
         if cloud is not None and len(cloud):
             near = self._near_cloud(np.asarray(cloud, dtype=np.float64), grasps)
             grasps = [grasps[i] for i in np.argsort(near, kind="stable")]  # clear first, order kept
+        if demote is not None:
+            low = [bool(demote(g)) for g in grasps]
+            grasps = [grasps[i] for i in np.argsort(low, kind="stable")]
         return grasps[: cfg.max_candidates]
 
     @staticmethod

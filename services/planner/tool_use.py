@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -13,9 +14,10 @@ from services.common.geometry import pose_out
 from services.common.robot import HOME
 from services.planner.check import check_trajectory, panda_model
 from services.planner.config import KeyPoseSettings, MotionSettings
-from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler
+from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler, GripperModel
 from services.planner.motion import MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
+from services.planner.skills.pour import opening_cover
 
 
 @dataclass
@@ -86,6 +88,28 @@ def obstacle_points(
     return np.concatenate(parts) if parts else None
 
 
+@cache
+def _hand_points() -> np.ndarray:
+    """(P, 3) points filling the Panda hand's body (its frame, m), built once."""
+    g = GripperModel()
+    return g.fill_points(g.hand)
+
+
+def grasp_demotion(task: str, tool_fn: RegionGeometry, s: KeyPoseSettings) -> Callable[[Grasp], bool] | None:
+    """What a task would rather not grasp (the sampler's ``demote``), or None. Pour: a hand over more
+    than ``pour_max_cover`` of the vessel's opening (the function region; :func:`~services.planner.skills.
+    pour.opening_cover`, within ``pour_cover_height`` above it) — the tipped content pours onto it."""
+    if task != "pour":
+        return None
+    H = _hand_points()
+
+    def covers(g: Grasp) -> bool:
+        pts = H @ g.T_world_ee[:3, :3].T + g.T_world_ee[:3, 3]
+        return opening_cover(pts, tool_fn, s.pour_cover_height) > s.pour_max_cover
+
+    return covers
+
+
 def plan_tool_use(
     task: str,
     tool: trimesh.Trimesh,
@@ -134,6 +158,7 @@ def plan_tool_use(
             [target, *obstacles],
             table_height=table_z,
             cloud=point_cloud,
+            demote=grasp_demotion(task, tool_fn, s),
         )
     t2 = time.perf_counter()
     timings = {"key_poses": t1 - t0, "grasps": t2 - t1}

@@ -155,3 +155,44 @@ def test_the_fingers_open_wide_where_they_clear_the_scene_and_narrow_where_they_
         assert not hits(g, g.opening)
     for g in narrow:  # narrow only where the wide opening would touch a box
         assert hits(g, g.width / 2 + cfg.wide_clearance)
+
+
+def test_opening_cover_is_the_share_of_the_mouth_under_the_hand():
+    from services.planner.skills import RegionGeometry
+    from services.planner.skills.pour import opening_cover
+
+    a = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ring = np.c_[0.5 + 0.04 * np.cos(a), 0.04 * np.sin(a), np.full_like(a, 0.1)]
+    mouth = RegionGeometry.from_points(ring, np.tile([0.0, 0.0, 1.0], (len(a), 1)))
+    g = np.arange(-0.1, 0.1001, 0.002)
+    xx, yy = np.meshgrid(g, g, indexing="ij")
+    half = np.c_[0.5 + xx.ravel(), yy.ravel(), np.full(xx.size, 0.12)]
+    half = half[half[:, 0] < 0.5]  # a slab over the -x half of the mouth, 2 cm above it
+    assert abs(opening_cover(half, mouth, 0.15) - 0.5) < 0.08
+    assert opening_cover(half + [0.0, 0.0, 0.2], mouth, 0.15) == 0.0  # beyond the height
+    assert opening_cover(half - [0.2, 0.0, 0.0], mouth, 0.15) == 0.0  # beside the mouth
+
+
+def test_a_pour_grasp_leaves_the_mugs_mouth_clear():
+    """A top-down grasp of a mug's handle, next to its rim, puts the palm over the mouth (tipped, the content
+    pours onto it); the sampler ranks such grasps after those that leave the mouth clear."""
+    from services.planner.config import KeyPoseSettings
+    from services.planner.skills import RegionGeometry
+    from services.planner.skills.pour import opening_cover
+    from services.planner.tool_use import _hand_points, grasp_demotion
+
+    m, tm = _placed("mug")
+    pts, nrm = _part_points(m, tm, "handle")
+    rim = RegionGeometry.from_points(*_part_points(m, tm, "rim"))
+    S = KeyPoseSettings()
+    H = _hand_points()
+
+    def cover(g):
+        return opening_cover(H @ g.T_world_ee[:3, :3].T + g.T_world_ee[:3, 3], rim, S.pour_cover_height)
+
+    plain = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
+    assert cover(plain[0]) > S.pour_max_cover  # the best-scored grasp comes from above, over the mouth
+    ranked = AntipodalSampler().sample(tm, pts, nrm, obstacles=[], demote=grasp_demotion("pour", rim, S))
+    covers = [cover(g) > S.pour_max_cover for g in ranked]
+    assert not covers[0] and covers == sorted(covers)  # clear grasps first, then the rest
+    assert grasp_demotion("cut", rim, S) is None

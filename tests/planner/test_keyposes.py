@@ -244,7 +244,12 @@ def test_pour_tilts_over_the_rim(region):
         lateral = np.linalg.norm(p[:2] - np.array(rim["centre"][:2]))
         assert abs(lateral - S.pour_lateral * rim["radius"]) < MM
         d = k.M[:3, :3] @ out
-        assert abs(np.degrees(np.arcsin(-d[2])) - tilt) < DEG  # tilted below horizontal
+        elev = np.degrees(np.arcsin(out[2]))  # the pour direction above horizontal as the kettle stands
+        # Tilted below horizontal; the opening (world up as it stood) turned at least pour_empty_tilt_deg.
+        turn = max(elev + tilt, S.pour_empty_tilt_deg if k.name == "post-pour" else 0.0)
+        assert abs(np.degrees(np.arccos(np.clip((k.M[:3, :3] @ [0, 0, 1])[2], -1, 1))) - turn) < DEG
+        if turn == elev + tilt:
+            assert abs(np.degrees(np.arcsin(-d[2])) - tilt) < DEG
         if tilt < 89:
             to_centre = np.array(rim["centre"][:2]) - p[:2]
             assert d[:2] @ to_centre > 0  # tilted towards the target
@@ -531,3 +536,20 @@ def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball():
     best = ball.points[np.argmax(ball.normals @ -d)]  # the single best normal alone
     assert np.hypot(best[0] - c[0], best[2] - c[2]) > 0.005
     np.testing.assert_allclose(sweep_normal(ball, d)[0], best)
+
+
+def test_pour_turns_a_pan_past_its_wall(region):
+    """A pan's pour direction (its centroid to its far rim) is nearly level: tilted only to straight down
+    the pan would stand on its edge with its wall a shelf under the content. The post-pour turns its
+    opening (up as it lay) at least pour_empty_tilt_deg."""
+    tool = region("pan", "rim", at=(0.4, 0.3), yaw=0.3)
+    grasp = region("pan", "handle", at=(0.4, 0.3), yaw=0.3)
+    target = region("bowl", "rim", at=(0.6, -0.1))
+    plan = key_poses("pour", grasp, tool, target, S)
+    out = np.array(plan.vectors["pour_direction"])
+    assert np.degrees(np.arcsin(out[2])) + S.post_pour_tilt_deg < S.pour_empty_tilt_deg - 1
+    up = plan.poses[1].M[:3, :3] @ [0.0, 0.0, 1.0]
+    assert abs(np.degrees(np.arccos(up[2])) - S.pour_empty_tilt_deg) < DEG
+    pt = np.array(plan.vectors["pour_point"])
+    a, b = (k.M[:3, :3] @ pt + k.M[:3, 3] for k in plan.poses)
+    np.testing.assert_allclose(a, b, atol=MM)  # the pour point stays put while the pan turns

@@ -9,6 +9,8 @@ direction still points out of its opening (a mug's: up and away from the handle)
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from services.planner.config import KeyPoseSettings
@@ -75,7 +77,8 @@ def pour(
     from :func:`pour_direction` (``tool_points``: the whole tool, (N, 3) world). Pre-pour: pour
     point ``pour_height`` above the rim at ``pour_lateral`` × radius from its centre (on the side towards the
     tool), pour direction tilted ``pre_pour_tilt_deg`` below horizontal towards the rim centre; post-pour:
-    same point, tilted ``post_pour_tilt_deg``."""
+    same point, tilted ``post_pour_tilt_deg``, and further when that turns the vessel's opening (world up
+    as it stood) less than ``pour_empty_tilt_deg`` from up."""
     rim_top = float(target_fn.points[:, 2].max())
     lo, hi = target_fn.points[:, :2].min(0), target_fn.points[:, :2].max(0)
     centre = np.array([*(lo + hi) / 2, rim_top])
@@ -91,7 +94,7 @@ def pour(
     place = centre + s.pour_lateral * radius * side + s.pour_height * UP
     toward = -side  # horizontal, towards the rim centre
 
-    def oriented(tilt_deg: float) -> np.ndarray:
+    def oriented(tilt_deg: float, least_deg: float = 0.0) -> np.ndarray:
         horiz = out_dir * [1.0, 1.0, 0.0]
         yaw = (
             rotation_between(horiz / np.linalg.norm(horiz), toward)
@@ -101,9 +104,12 @@ def pour(
         d0 = yaw @ out_dir
         elev = np.arcsin(np.clip(d0[2], -1, 1))
         axis = np.cross(UP, toward)
-        return about(axis, elev + np.radians(tilt_deg)) @ yaw  # positive rotation about UP×toward tips down
+        # Positive rotation about UP×toward tips down; world up (the standing vessel's opening) turns by the
+        # whole angle, which is at least ``least_deg``.
+        return about(axis, max(elev + np.radians(tilt_deg), np.radians(least_deg))) @ yaw
 
-    R_pre, R_post = oriented(s.pre_pour_tilt_deg), oriented(s.post_pour_tilt_deg)
+    R_pre = oriented(s.pre_pour_tilt_deg)
+    R_post = oriented(s.post_pour_tilt_deg, s.pour_empty_tilt_deg)
     pre = motion(R_pre, pour_pt, place)
     post = motion(R_post, pour_pt, place)
     rim = {"centre": centre.tolist(), "radius": radius}
@@ -132,6 +138,39 @@ def pour(
         variant,
         {"rim": rim, "pour_point": pour_pt.tolist(), "pour_direction": out_dir.tolist()},
     )
+
+
+def opening_grid(opening: RegionGeometry, cell: float = 0.005) -> tuple[np.ndarray, float]:
+    """(cells (K, 2), top): the centres of a ``cell`` grid over the xy convex hull of the ``opening``
+    region's points (its bounding box when the hull is flat) and the region's highest z, world frame (m)."""
+    from scipy.spatial import Delaunay, QhullError
+
+    xy = opening.points[:, :2]
+    lo, hi = xy.min(0), xy.max(0)
+    gx, gy = (np.arange(lo[i] + cell / 2, hi[i], cell) for i in range(2))
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    with contextlib.suppress(QhullError):
+        grid = grid[Delaunay(xy).find_simplex(grid) >= 0]
+    return grid, float(opening.points[:, 2].max())
+
+
+def opening_cover(
+    hand_points: np.ndarray, opening: RegionGeometry, height: float, cell: float = 0.005
+) -> float:
+    """Share (0–1) of the opening's footprint that the hand lies over: the cells of :func:`opening_grid`
+    (the vessel standing, as it is grasped) with a hand point within ``height`` above the opening's top
+    within a cell of them in xy. A palm over a mug's mouth (a grasp from above on a handle next to the rim)
+    is a lid once the mug is tipped: the content pours onto it and stays. ``hand_points`` (N, 3) and the
+    region: world frame, metres. The grid is computed once per region and cell."""
+    from scipy.spatial import cKDTree
+
+    grid, top = opening.memo(("opening_grid", cell), lambda: opening_grid(opening, cell))
+    H = np.asarray(hand_points, dtype=np.float64)
+    H = H[(H[:, 2] >= top - cell) & (H[:, 2] <= top + height)]
+    if not len(H) or not len(grid):
+        return 0.0
+    d, _ = cKDTree(H[:, :2]).query(grid, distance_upper_bound=cell)
+    return float(np.isfinite(d).mean())
 
 
 @skill("pour")

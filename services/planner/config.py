@@ -37,6 +37,14 @@ class KeyPoseSettings(BaseSettings):
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")
+    sweep_lead_deg: float = Field(
+        10.0,
+        ge=0,
+        le=45,
+        description="a side push turns the tool about the vertical by this much, its far end (the function "
+        "part's, away from the grasp) forward: a brush's bristles stand 1-2.5 mm inside its ferrule on its "
+        "sides, a broom's 5 mm inside its head, and pushed square the ferrule or head carried the target",
+    )
     table_z: float = Field(
         0.0,
         ge=-0.5,

@@ -553,3 +553,30 @@ def test_pour_turns_a_pan_past_its_wall(region):
     pt = np.array(plan.vectors["pour_point"])
     a, b = (k.M[:3, :3] @ pt + k.M[:3, 3] for k in plan.poses)
     np.testing.assert_allclose(a, b, atol=MM)  # the pour point stays put while the pan turns
+
+
+def test_a_side_push_turns_the_far_end_of_the_tool_forward(region):
+    """A brush lying across the sweep direction pushes with a side face, where its bristles stand inside
+    the ferrule: the pose turns it sweep_lead_deg about the vertical so that its bristle end leads."""
+    from services.planner.skills.sweep import lead
+
+    tool = region("brush", "bristles", at=(0.45, -0.3))
+    grasp = region("brush", "handle", at=(0.45, -0.3))
+    target = region("block", "block", at=(0.5, 0.0))
+    d = np.array([0.0, 1.0, 0.0])
+    plan = key_poses("sweep", grasp, tool, target, S, sweep_direction=d)
+    R = plan.poses[0].M[:3, :3]
+    lever = tool.centroid - grasp.centroid
+    a = R @ lever
+    a = a * [1, 1, 0] / np.linalg.norm(a * [1, 1, 0])
+    assert abs(np.degrees(np.arcsin(a @ d)) - S.sweep_lead_deg) < DEG  # the bristle end is ahead
+    face = np.array(plan.poses[0].constraint["tool_face_normal"])
+    ns = np.array(plan.poses[0].constraint["target_normal"])
+    assert abs(_angle(R @ face, -ns) - S.sweep_lead_deg) < DEG
+    # The tool's nearest point is still sweep_offset from the target along its normal.
+    p = np.array(plan.vectors["target_point"])
+    assert abs(((tool.transformed(plan.poses[0].M).points - p) @ ns).min() - S.sweep_offset) < MM
+    # A push with the tip first (the lever along the direction) is left square.
+    np.testing.assert_allclose(lead(np.eye(3), np.array([0.0, 0.2, 0.0]), d, 10.0), np.eye(3))
+    turned = lead(np.eye(3), np.array([0.2, 0.0, 0.0]), d, 10.0) @ [1.0, 0.0, 0.0]
+    assert turned[1] > 0 and abs(np.degrees(np.arcsin(turned[1])) - 10.0) < 1e-6

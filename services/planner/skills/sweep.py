@@ -15,6 +15,7 @@ from services.planner.skills.base import (
     KeyPosePlan,
     RegionGeometry,
     SkillInput,
+    about,
     align_with_opposite,
     motion,
     pick,
@@ -86,6 +87,19 @@ def rolls(target: trimesh.Trimesh | None, s: KeyPoseSettings, n: int = 2000) -> 
     r = float(np.sqrt(max(x[3] + c @ c, 1e-12)))
     rms = float(np.sqrt(np.mean((np.linalg.norm(up - c, axis=1) - r) ** 2)))
     return rms < 0.15 * r
+
+
+def lead(R: np.ndarray, lever: np.ndarray, d: np.ndarray, deg: float, side: float = 0.5) -> np.ndarray:
+    """``R`` turned about the vertical by ``deg`` so that the tool's far end leads: the grasp → function
+    ``lever`` (tool frame as it lies, (3,)), turned by ``R``, gains a component along the horizontal unit
+    push direction ``d``. Only for a side push — the lever's horizontal part within ``side`` (cosine) of
+    square to ``d``; a push with the tip (or the handle) first is returned as it is."""
+    a = (R @ lever) * [1.0, 1.0, 0.0]
+    n = float(np.linalg.norm(a))
+    if n < 1e-9 or abs(float(a @ d)) / n > side:
+        return R
+    turn = np.sign(float(np.cross(a, d)[2])) or 1.0
+    return about(UP, turn * np.radians(deg)) @ R
 
 
 def sweep_normal(
@@ -173,6 +187,8 @@ def _sweep_once(
     nA, rest = pick(tool_fn.face_normals(lever, toward=d), variant)
     p, ns = sweep_normal(target_fn, d, rest, centred=roll)
     R = align_with_opposite(nA, ns, rest)
+    if lever is not None and s.sweep_lead_deg > 0 and not roll:  # a ball is touched at one point
+        R = lead(R, lever, d, s.sweep_lead_deg)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns
     pre = motion(R, cA, p + (s.sweep_offset - reach) * ns)

@@ -43,7 +43,9 @@ class KeyPoseSettings(BaseSettings):
         le=45,
         description="a side push turns the tool about the vertical by this much, its far end (the function "
         "part's, away from the grasp) forward: a brush's bristles stand 1-2.5 mm inside its ferrule on its "
-        "sides, a broom's 5 mm inside its head, and pushed square the ferrule or head carried the target",
+        "sides, a broom's 5 mm inside its head, and pushed square the ferrule or head carried the target. "
+        "The first 24 key-pose variants lead, the next 24 push square (the turn can put a long broom's "
+        "pre-pose out of reach)",
     )
     table_z: float = Field(
         0.0,

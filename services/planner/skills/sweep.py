@@ -22,6 +22,8 @@ from services.planner.skills.base import (
     shift,
 )
 
+LEAD_BLOCK = 24  # key-pose variants per lead: the planner's first 24 lead (sweep_lead_deg), the next 24 not
+
 
 def clearance_lift(
     tool_points: np.ndarray,
@@ -187,7 +189,9 @@ def _sweep_once(
     nA, rest = pick(tool_fn.face_normals(lever, toward=d), variant)
     p, ns = sweep_normal(target_fn, d, rest, centred=roll)
     R = align_with_opposite(nA, ns, rest)
-    if lever is not None and s.sweep_lead_deg > 0 and not roll:  # a ball is touched at one point
+    # A ball is touched at one point: no lead. The second block of variants pushes square (the turn can
+    # take a long broom's pre-pose out of reach).
+    if lever is not None and s.sweep_lead_deg > 0 and not roll and (variant // LEAD_BLOCK) % 2 == 0:
         R = lead(R, lever, d, s.sweep_lead_deg)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns

@@ -78,7 +78,7 @@ class KeyPoseSettings(BaseSettings):
         description="how far a target that rolls runs on after a push at roll_push_speed (m), taken off the "
         "push: 0-3.4 cm for the scene kit's balls in SAPIEN",
     )
-    pour_height: float = Field(0.10, gt=0, description="pour point height above the rim")
+    pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
     )

@@ -95,19 +95,20 @@ def _hand_points() -> np.ndarray:
     return g.fill_points(g.hand)
 
 
+def hand_cover(grasp: Grasp, opening: RegionGeometry, s: KeyPoseSettings) -> float:
+    """Share (0–1) of the vessel's ``opening`` (world frame) the hand's body lies over at ``grasp``, within
+    ``pour_cover_height`` above it (:func:`~services.planner.skills.pour.opening_cover`)."""
+    T = grasp.T_world_ee
+    return opening_cover(_hand_points() @ T[:3, :3].T + T[:3, 3], opening, s.pour_cover_height)
+
+
 def grasp_demotion(task: str, tool_fn: RegionGeometry, s: KeyPoseSettings) -> Callable[[Grasp], bool] | None:
     """What a task would rather not grasp (the sampler's ``demote``), or None. Pour: a hand over more
-    than ``pour_max_cover`` of the vessel's opening (the function region; :func:`~services.planner.skills.
-    pour.opening_cover`, within ``pour_cover_height`` above it) — the tipped content pours onto it."""
+    than ``pour_max_cover`` of the vessel's opening (the function region; :func:`hand_cover`) — the tipped
+    content pours onto it."""
     if task != "pour":
         return None
-    H = _hand_points()
-
-    def covers(g: Grasp) -> bool:
-        pts = H @ g.T_world_ee[:3, :3].T + g.T_world_ee[:3, 3]
-        return opening_cover(pts, tool_fn, s.pour_cover_height) > s.pour_max_cover
-
-    return covers
+    return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
 
 
 def plan_tool_use(

@@ -178,17 +178,15 @@ def test_a_pour_grasp_leaves_the_mugs_mouth_clear():
     pours onto it); the sampler ranks such grasps after those that leave the mouth clear."""
     from services.planner.config import KeyPoseSettings
     from services.planner.skills import RegionGeometry
-    from services.planner.skills.pour import opening_cover
-    from services.planner.tool_use import _hand_points, grasp_demotion
+    from services.planner.tool_use import grasp_demotion, hand_cover
 
     m, tm = _placed("mug")
     pts, nrm = _part_points(m, tm, "handle")
     rim = RegionGeometry.from_points(*_part_points(m, tm, "rim"))
     S = KeyPoseSettings()
-    H = _hand_points()
 
     def cover(g):
-        return opening_cover(H @ g.T_world_ee[:3, :3].T + g.T_world_ee[:3, 3], rim, S.pour_cover_height)
+        return hand_cover(g, rim, S)
 
     plain = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
     assert cover(plain[0]) > S.pour_max_cover  # the best-scored grasp comes from above, over the mouth

@@ -1,7 +1,7 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``services/common/assets/scenes-v4.json``, built by ``grow2 bench sim-scenes``): per planned
+**Scene set** (``services/common/assets/scenes-v5.json``, built by ``grow2 bench sim-scenes``): per planned
 task, scene seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in
 physics with one of its acceptable tools when the set is built, and the task's check can judge every
 acceptable tool in it (``unjudgeable``: no pour with a closed kettle); the tools that did are recorded, with

@@ -38,7 +38,10 @@ FAILURE_STAGES = (
 # v2: built with frictionless arm joints (PhysicsSettings.joint_friction); v3: v2 rechecked and topped up
 # under the planner that keeps contact motions on their straight path (v2 admitted plans that strayed);
 # v4: built afresh for pour on real cavities (v3's kettle and bottle "content" sat on their outside).
-SCENE_SET_VERSION = 4
+# v5: built afresh after objects were stood on their stable facet (`shapes.rest_rotation`): v4 laid a
+# ladle, mallet, whisk, screwdriver or chopstick off its rest, and physics tipped or rolled it (up to 43 mm)
+# before the robot moved.
+SCENE_SET_VERSION = 5
 SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 
 

@@ -155,11 +155,67 @@ def arc(center: Sequence[float], radius: float, a0: float, a1: float, plane: str
     return np.stack(pts, axis=1) + np.asarray(center, dtype=np.float64)
 
 
+def centre_of_mass(pieces: Sequence[np.ndarray]) -> np.ndarray:
+    """Uniform-density centre of mass (3,) of convex primitives given by their vertices ((n, 3) each, any
+    frame): the volume-weighted centroids of their convex hulls — what physics weighs, since it makes its
+    collision shapes convex. The mean vertex when no piece has a volume."""
+    w, c = [], []
+    for v in pieces:
+        try:
+            h = trimesh.convex.convex_hull(v)
+        except Exception:  # a flat or degenerate piece has no volume to weigh
+            continue
+        with np.errstate(invalid="ignore", divide="ignore"):
+            vol = float(h.volume)
+        if vol > 1e-12:
+            w.append(vol)
+            c.append(h.center_mass)
+    if not w:
+        return np.concatenate(pieces).mean(axis=0)
+    return np.average(np.asarray(c), axis=0, weights=np.asarray(w))
+
+
+def rest_rotation(vertices: np.ndarray, pieces: Sequence[np.ndarray]) -> np.ndarray:
+    """The smallest rotation (3, 3) that stands the object (``vertices`` (V, 3), z up, built lying as it
+    should) on the nearest stable facet of its convex hull, for the centre of mass of ``pieces``.
+
+    A primitive laid along x rests on an edge of its polygonal section (a 10-sided chopstick 18° off a
+    face), a taper or a heavy head tilts it (a mallet 5°, a ladle 10°): left so, physics tips or rolls it
+    before anything touches it (a ladle's far end moved 43 mm, a chopstick rolled 2–7 mm off the planned
+    grasp). Among the hull's stable facets (``trimesh.poses.compute_stable_poses``, quasi-static) the one
+    whose outward normal is nearest to −z is turned onto −z about the horizontal axis between them."""
+    try:
+        hull = trimesh.convex.convex_hull(vertices)
+        poses, _ = trimesh.poses.compute_stable_poses(
+            hull, center_mass=centre_of_mass(pieces), sigma=0.0, n_samples=1
+        )
+    except Exception:  # a flat hull (no volume) lies as built
+        return np.eye(3)
+    if len(poses) == 0:
+        return np.eye(3)
+    downs = np.asarray([P[:3, :3].T @ [0.0, 0.0, -1.0] for P in poses])  # each facet's normal, object frame
+    d = downs[int(np.argmax(-downs[:, 2]))]
+    axis = np.cross(d, [0.0, 0.0, -1.0])
+    s, c = float(np.linalg.norm(axis)), float(-d[2])
+    if s < 1e-9:
+        return np.eye(3)
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
 class Builder:
     """Collects labelled pieces for one object; ``colors`` maps each part name to an RGB in [0, 1]."""
 
-    def __init__(self, category: str, part_names: Sequence[str], colors: dict[str, Sequence[float]]):
+    def __init__(
+        self,
+        category: str,
+        part_names: Sequence[str],
+        colors: dict[str, Sequence[float]],
+        rest: bool = True,
+    ):
         self.category = category
+        self.rest = rest  # stand the object on its nearest stable facet (``rest_rotation``); not a ball
         self.part_names = list(part_names)
         self._index = {n: i for i, n in enumerate(self.part_names)}
         self.colors = colors
@@ -193,6 +249,12 @@ class Builder:
             off += len(v)
         V = np.concatenate(verts)
         F = np.concatenate(faces)
+        R = (
+            rest_rotation(V, [np.asarray(m.vertices, dtype=np.float64) for _, m in self._pieces])
+            if self.rest
+            else np.eye(3)
+        )
+        V = V @ R.T
         lo, hi = V.min(axis=0), V.max(axis=0)
         shift = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
         V = V - shift
@@ -200,7 +262,11 @@ class Builder:
         if missing:
             raise InvalidInputError("parts", f"{self.category}: parts without faces: {sorted(missing)}")
         pieces = [
-            (label, np.asarray(m.vertices, dtype=np.float64) - shift, np.asarray(m.faces, dtype=np.int64))
+            (
+                label,
+                np.asarray(m.vertices, dtype=np.float64) @ R.T - shift,
+                np.asarray(m.faces, dtype=np.int64),
+            )
             for label, m in self._pieces
         ]
         return PartMesh(

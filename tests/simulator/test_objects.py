@@ -99,3 +99,23 @@ def test_a_hollow_profile_has_walls_of_its_thickness_and_an_open_mouth():
     c = (m.vertices[:, :2].min(0) + m.vertices[:, :2].max(0)) / 2
     loc, _, _ = tm.ray.intersects_location([[*c, 1.0]], [[0.0, 0.0, -1.0]])
     assert abs(loc[:, 2].max() - 0.002) < 1e-6  # the first thing hit is the floor, 2 mm up
+
+
+def test_a_polygonal_rod_built_on_its_edge_is_stood_on_a_face():
+    """A 10-sided rod along x has a vertex at the bottom as revolved; the builder turns it 18° about x onto a
+    face (a flat strip the length of the rod), and a box, already on a face, is left as built."""
+    import trimesh
+
+    from services.simulator.shapes import Builder, rest_rotation, revolve
+
+    rod = revolve([(0.0, 0.0), (0.004, 0.0), (0.004, 0.2), (0.0, 0.2)], 10, axis="x")
+    v = np.asarray(rod.vertices)
+    assert np.sum(v[:, 2] < v[:, 2].min() + 1e-6) == 2  # an edge down: the two ends of one vertex line
+    R = rest_rotation(v, [v])
+    assert np.degrees(np.arccos(np.clip(R[0, 0], -1, 1))) == pytest.approx(0.0, abs=1e-6)  # x stays
+    assert np.degrees(np.arccos(np.clip(R[2, 2], -1, 1))) == pytest.approx(18.0, abs=0.01)
+    m = Builder("rod", ["rod"], {"rod": (0.5, 0.5, 0.5)}).add("rod", rod).build()
+    low = m.vertices[m.vertices[:, 2] < 1e-6]
+    assert len(low) == 4 and np.ptp(low[:, 0]) == pytest.approx(0.2) and np.ptp(low[:, 1]) > 0.002
+    box = trimesh.creation.box((0.1, 0.05, 0.02))
+    assert np.allclose(rest_rotation(np.asarray(box.vertices), [np.asarray(box.vertices)]), np.eye(3))

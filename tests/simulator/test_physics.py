@@ -106,6 +106,20 @@ def test_a_box_weighs_density_times_volume_and_rests_on_the_table():
     assert b.world_points()[:, 2].min() == pytest.approx(0.0, abs=2e-3)
 
 
+@pytest.mark.parametrize("name", ["chopstick", "ladle", "mallet", "whisk", "screwdriver", "pen"])
+def test_an_object_laid_on_the_table_stays_where_the_scene_put_it(name):
+    """The object frame's rest pose is a stable one (``shapes.rest_rotation``): laid alone on the table and
+    left 0.5 s, no vertex moves 1 mm. Laid as built (a polygonal section on an edge, a heavy head or a
+    taper), physics tipped or rolled these by 4–43 mm before anything touched them."""
+    for seed in (0, 1):
+        w = PhysicsWorld()
+        b = _body(w, name, seed, T=np.eye(4))
+        v0 = b.world_points()
+        w.settle(0.5)
+        moved = float(np.linalg.norm(b.world_points() - v0, axis=1).max())
+        assert moved < 1e-3, (name, seed, moved)
+
+
 def test_the_panda_holds_home_under_gravity_compensation():
     w = PhysicsWorld()
     p = w.add_panda(HOME)

@@ -91,7 +91,8 @@ class Category:
         for p in self.parts:
             base = np.asarray(p.palette[int(rng.integers(len(p.palette)))])
             colors[p.name] = tuple(np.clip(base + rng.normal(0.0, 0.025, 3), 0.0, 1.0))
-        b = Builder(self.name, self.part_names, colors)
+        # A ball has no facet to rest on: physics rolls it wherever it is put down.
+        b = Builder(self.name, self.part_names, colors, rest=self.symmetry != "full")
         self.builder(b, rng)
         return b.build()
 

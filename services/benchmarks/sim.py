@@ -5,9 +5,10 @@ executed in SAPIEN and checked (``services.simulator.physics``).
 task, scene seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in
 physics with one of its acceptable tools when the set is built, and the task's check can judge every
 acceptable tool in it (``unjudgeable``: no pour with a closed kettle); the tools that did are recorded, with
-the thresholds and physics settings it was built with (a rebuild with other settings starts afresh). v4 is
+the thresholds and physics settings it was built with (a rebuild with other settings starts afresh). v4 was
 built afresh for real cavities in pour: a walled, open bottle, no content where a vessel has no cavity,
-small frictionless content, hollow parts' collision pieces that keep a bore open.
+small frictionless content, hollow parts' collision pieces that keep a bore open; v5 for objects that rest
+where the scene kit puts them (``shapes.rest_rotation``).
 
 **Methods** (all with the same planner and physics):
 

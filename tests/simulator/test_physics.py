@@ -120,6 +120,19 @@ def test_an_object_laid_on_the_table_stays_where_the_scene_put_it(name):
         assert moved < 1e-3, (name, seed, moved)
 
 
+def test_a_bodys_centre_is_its_centre_of_mass_however_it_has_turned():
+    """A ball's frame origin is its lowest point as built: turned 90° about x, the origin is beside the
+    centre, and ``centre`` (what the sweep check measures) is still the sphere's centre."""
+    w = PhysicsWorld()
+    m = build_object("ball", 0)
+    T = _at(0.5, 0.1, 0.0, _rx(90.0))
+    b = w.add_body("ball", m, T, get_category("ball").density)
+    r = float(m.extents[2]) / 2
+    want = T[:3, :3] @ [0.0, 0.0, r] + T[:3, 3]
+    assert np.linalg.norm(b.pose[:3, 3] - want) == pytest.approx(r, rel=0.02)
+    assert np.allclose(b.centre, want, atol=1e-3)
+
+
 def test_the_panda_holds_home_under_gravity_compensation():
     w = PhysicsWorld()
     p = w.add_panda(HOME)

@@ -61,6 +61,14 @@ class Body:
     def mass(self) -> float:
         return float(self.component.mass)
 
+    @property
+    def centre(self) -> np.ndarray:
+        """The centre of mass (3,), world frame, m: where the body is, whichever way it has turned (its frame's
+        origin lies on a ball's surface, and rolls round with it)."""
+        c = to_matrix(self.component.get_cmass_local_pose())[:3, 3]
+        T = self.pose
+        return T[:3, :3] @ c + T[:3, 3]
+
     def world_points(self, part: int | None = None) -> np.ndarray:
         """Mesh vertices (of one part's faces, or all) in the world frame, (N, 3) m."""
         v = self.mesh.vertices

@@ -5,7 +5,8 @@ the commanded distance (the planner's ``sweep_distance``), with the tool's flat 
 
 Randomisation: the scene kit's; the direction and distance are the planner's settings.
 
-Success: the target moved along the direction by at least ``sweep_min_fraction`` of the distance, ended
+Success: the target (its centre of mass: a ball's frame origin lies on its surface and rolls round with it)
+moved along the direction by at least ``sweep_min_fraction`` of the distance, ended
 within ``sweep_max_error`` of where the distance would put it, stayed on the table (its lowest point rose
 by less than ``sweep_max_lift``), and the function part carried most of the pushing force.
 """
@@ -29,7 +30,7 @@ class Sweep(TaskCheck):
     def on_step(self, world: PhysicsWorld, segment: str) -> None:
         ctx = self.ctx
         if self.p0 is None:
-            self.p0 = ctx.target.pose[:3, 3].copy()
+            self.p0 = ctx.target.centre.copy()
             self.low0 = float(ctx.target.world_points()[:, 2].min())
         for c in world.contacts(ctx.tool, ctx.target):
             if c.part_a == ctx.tool_function:
@@ -39,7 +40,7 @@ class Sweep(TaskCheck):
 
     def evaluate(self, world: PhysicsWorld, execution) -> TaskResult:
         ctx, th = self.ctx, self.th
-        p1 = ctx.target.pose[:3, 3]
+        p1 = ctx.target.centre
         p0 = self.p0 if self.p0 is not None else p1
         d = ctx.sweep_direction / np.linalg.norm(ctx.sweep_direction)
         along = float((p1 - p0) @ d)

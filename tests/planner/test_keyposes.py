@@ -40,6 +40,24 @@ def test_pound(region, variant):
         assert abs((moved.points @ nB).min() - top - gap) < MM
 
 
+def test_a_tilted_striking_face_follows_through_over_the_target():
+    """A 10 cm bar tilted 30° about y, its centre over a 1 cm peg head: the part over the head lies 0 m
+    (± 5 mm × tan 30°) from the bar's centre line; its far end, 2.5 cm lower, lands beside the head."""
+    from services.planner.skills.pound import striking_low
+
+    t = np.linspace(-0.05, 0.05, 201)
+    a = np.radians(30.0)
+    bar = np.stack([t * np.cos(a), np.zeros_like(t), -t * np.sin(a)], axis=1)
+    ang = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    head = np.stack([0.005 * np.cos(ang), 0.005 * np.sin(ang), np.zeros_like(ang)], axis=1)
+    up = np.array([0.0, 0.0, 1.0])
+    low = striking_low(bar, head, up)
+    assert abs(low) <= 0.01 * np.tan(a) + 1e-9  # within the head's 5 mm and the 5 mm margin
+    assert (bar @ up).min() == pytest.approx(-0.05 * np.sin(a))  # what the whole bar's lowest point gives
+    far = head + [0.5, 0.0, 0.0]  # nothing of the bar over it: the whole bar's lowest point
+    assert striking_low(bar, far - far.mean(axis=0) + [0.5, 0, 0], up) == pytest.approx(-0.05 * np.sin(a))
+
+
 def test_cut_regions_are_apart_before_and_intersect_after(region):
     tool = region("knife", "blade", at=(0.4, 0.25), yaw=-0.3)
     grasp = region("knife", "handle", at=(0.4, 0.25), yaw=-0.3)

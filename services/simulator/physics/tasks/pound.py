@@ -41,6 +41,8 @@ class Pound(TaskCheck):
         ctx, th, dt = self.ctx, self.th, world.settings.timestep
         down = 0.0
         for c in world.contacts(ctx.tool, ctx.target):
+            if c.force <= 0.0:  # shapes within the contact offset, not touching: no hit, no impact
+                continue
             f_z = c.force * abs(float(c.normal[2]))
             down += f_z
             self.peak = max(self.peak, c.force)

@@ -199,7 +199,7 @@ def rest_rotation(vertices: np.ndarray, pieces: Sequence[np.ndarray]) -> np.ndar
     s, c = float(np.linalg.norm(axis)), float(-d[2])
     if s < 1e-9:
         return np.eye(3)
-    k = axis / s
+    k = axis / s  # Rodrigues about the axis between them (trimesh.geometry.align_vectors adds a twist)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + s * K + (1 - c) * (K @ K)
 
@@ -249,11 +249,8 @@ class Builder:
             off += len(v)
         V = np.concatenate(verts)
         F = np.concatenate(faces)
-        R = (
-            rest_rotation(V, [np.asarray(m.vertices, dtype=np.float64) for _, m in self._pieces])
-            if self.rest
-            else np.eye(3)
-        )
+        raw = [np.asarray(m.vertices, dtype=np.float64) for _, m in self._pieces]
+        R = rest_rotation(V, raw) if self.rest else np.eye(3)
         V = V @ R.T
         lo, hi = V.min(axis=0), V.max(axis=0)
         shift = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
@@ -262,12 +259,8 @@ class Builder:
         if missing:
             raise InvalidInputError("parts", f"{self.category}: parts without faces: {sorted(missing)}")
         pieces = [
-            (
-                label,
-                np.asarray(m.vertices, dtype=np.float64) @ R.T - shift,
-                np.asarray(m.faces, dtype=np.int64),
-            )
-            for label, m in self._pieces
+            (label, v @ R.T - shift, np.asarray(m.faces, dtype=np.int64))
+            for (label, m), v in zip(self._pieces, raw, strict=True)
         ]
         return PartMesh(
             self.category, V, F, np.concatenate(labels), self.part_names, np.concatenate(colors), pieces

@@ -553,7 +553,53 @@ def test_the_sweep_pushes_through_the_middle_of_a_noisy_ball():
     np.testing.assert_allclose(n, -d)
     best = ball.points[np.argmax(ball.normals @ -d)]  # the single best normal alone
     assert np.hypot(best[0] - c[0], best[2] - c[2]) > 0.005
-    np.testing.assert_allclose(sweep_normal(ball, d)[0], best)
+
+
+def _noisy_box(yaw_deg: float, noise_deg: float, seed: int = 0) -> tuple[RegionGeometry, np.ndarray]:
+    """A 10 × 6 × 3 cm box on the table at (0.4, 0), turned ``yaw_deg`` about z, its surface normals carrying
+    ``noise_deg`` of noise; with the outward normal of its face toward -y (turned with it)."""
+    box = trimesh.creation.box([0.10, 0.06, 0.03])
+    T = trimesh.transformations.rotation_matrix(np.radians(yaw_deg), [0, 0, 1])
+    T[:3, 3] = [0.4, 0.0, 0.015]
+    box.apply_transform(T)
+    pts, fi = trimesh.sample.sample_surface(box, 6000, seed=seed)
+    rng = np.random.default_rng(seed)
+    n = box.face_normals[fi] + rng.normal(0.0, np.radians(noise_deg) / np.sqrt(3), (len(fi), 3))
+    return RegionGeometry.from_points(np.asarray(pts), n), T[:3, :3] @ [0.0, -1.0, 0.0]
+
+
+def test_a_sweep_pushes_a_noisy_box_at_the_middle_of_its_face_along_the_face_normal():
+    """A box turned 14° whose normals carry 10° of noise (a reconstruction's), pushed along +y: the pushed
+    point is the middle of its -y face (within 1 cm of the face centre) and the normal is the face's within
+    2°, where the single best-facing noisy normal is off by more than 5° (it is biased toward -y)."""
+    from services.planner.skills.sweep import sweep_normal
+
+    g, face_n = _noisy_box(14.0, 10.0)
+    d = np.array([0.0, 1.0, 0.0])
+    p, n = sweep_normal(g, d)
+    centre = np.array([0.4, 0.0, 0.015]) + 0.03 * face_n
+    assert np.linalg.norm((p - centre)[:2]) < 0.01
+    assert np.degrees(np.arccos(np.clip(n @ face_n, -1, 1))) < 2.0
+    best = g.normals[np.argmax(g.normals @ -d)]
+    assert np.degrees(np.arccos(np.clip(best @ face_n, -1, 1))) > 5.0
+
+
+def test_a_sweep_of_a_turned_box_lines_the_tool_up_with_the_pushed_point_along_the_push(region):
+    """A box turned 20°: the pre-sweep puts the tool's function centroid on the line through the pushed
+    point along the sweep direction (within 2 mm across it), ``sweep_offset`` plus its reach behind the
+    point, and the post-sweep moves it ``sweep_distance + sweep_offset`` along the direction."""
+    from services.planner.skills.sweep import sweep
+
+    g, _ = _noisy_box(20.0, 0.0)
+    tool = region("spatula", "blade", at=(0.4, -0.25))
+    d = np.array([0.0, 1.0, 0.0])
+    plan = sweep(tool, g, S, d)
+    p = np.array(plan.vectors["target_point"])
+    pre, post = (k.M[:3, :3] @ tool.centroid + k.M[:3, 3] for k in plan.poses)
+    off = (pre - p)[:2]
+    assert abs(off[0]) < 0.002  # across the push (x): in line
+    assert off[1] < -S.sweep_offset  # behind the point along the push
+    np.testing.assert_allclose(post - pre, (S.sweep_distance + S.sweep_offset) * d, atol=1e-9)
 
 
 def test_pour_turns_a_pan_past_its_wall(region):

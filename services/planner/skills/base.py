@@ -130,6 +130,32 @@ class RegionGeometry:
         once per region and arguments (every key-pose variant of a plan asks again)."""
         return self.memo(("pieces", gap, min_share), lambda: self._split(gap, min_share))
 
+    def smoothed_normals(self, radius: float = 0.015, agree_deg: float = 25.0, k: int = 32) -> np.ndarray:
+        """(N, 3) unit normals, world frame: each point's normal averaged over its ``k`` nearest neighbours
+        within ``radius`` m whose normals agree with it within ``agree_deg`` (twice, the second pass against
+        the first's mean), so a face's normal is its points' consensus, not one noisy sample's — a
+        reconstructed sponge's best-facing sample pointed 14° off its face. A neighbour across an edge
+        (another face) disagrees and is left out. Computed once per region."""
+        return self.memo(("smoothed", radius, agree_deg, k), lambda: self._smooth(radius, agree_deg, k))
+
+    def _smooth(self, radius: float, agree_deg: float, k: int) -> np.ndarray:
+        from scipy.spatial import cKDTree
+
+        P, N = self.points, self.normals
+        k = min(k, len(P))
+        dist, idx = cKDTree(P).query(P, k=k, distance_upper_bound=radius)
+        ok = np.isfinite(dist)
+        idx = np.where(ok, idx, 0)
+        nb = N[idx]  # (N, k, 3)
+        cos = np.cos(np.radians(agree_deg))
+        m = N
+        for _ in range(2):
+            w = ok & (np.einsum("nkd,nd->nk", nb, m) > cos)
+            s = np.einsum("nk,nkd->nd", w.astype(np.float64), nb)
+            norm = np.linalg.norm(s, axis=1, keepdims=True)
+            m = np.where(norm > 1e-9, s / np.maximum(norm, 1e-12), m)
+        return m
+
     def memo(self, key: tuple, make: Callable[[], Any]) -> Any:
         """``make()`` computed once per region and ``key`` — for what every key-pose variant asks again."""
         if key not in self._memo:

@@ -112,8 +112,9 @@ def sweep_normal(
     tol: float = 0.05,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(point (3,), unit normal (3,)), world frame: where the tool pushes the target region along the
-    horizontal unit ``direction``: the point whose normal best faces against it; variants take the next best
-    points. ``centred`` (a target that rolls): of the points whose normal faces against the direction within
+    horizontal unit ``direction``: the middle of the face whose normal (smoothed over its neighbours: see
+    ``RegionGeometry.smoothed_normals``) best faces against it, with the face's normal; variants take the
+    next best points. ``centred`` (a target that rolls): of the points whose normal faces against the direction within
     ``tol`` of the best (cosines), the one nearest the line along the direction through the middle of the
     target's width and height, so the push goes through a ball and does not glance off it, and the normal is
     the direction's opposite, a sphere's there (a reconstructed ball's normals are noisy, and a tool face
@@ -121,9 +122,13 @@ def sweep_normal(
     P, N = target_fn.points, target_fn.normals
     score = N @ -direction
     if not centred:
+        S = target_fn.smoothed_normals()
+        score = S @ -direction
         order = np.argsort(-score, kind="stable")
+        if variant // 8 == 0:
+            return _face_centre(P, S, int(order[0]))
         i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20)]
-        return P[i], N[i] / np.linalg.norm(N[i])
+        return P[i], S[i]
     good = np.flatnonzero(score >= score.max() - tol)
     side = np.cross(UP, direction)
     side /= max(float(np.linalg.norm(side)), 1e-12)
@@ -134,6 +139,36 @@ def sweep_normal(
     order = good[np.argsort(off, kind="stable")]
     i = order[(variant // 8) * max(1, len(order) // 20) % len(order)]
     return P[i], -np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+
+
+def _face_centre(
+    P: np.ndarray, S: np.ndarray, best: int, agree_deg: float = 25.0, depths: tuple = (0.01, 0.005)
+) -> tuple[np.ndarray, np.ndarray]:
+    """(point (3,), unit normal (3,)), world frame: the middle of the face the ``best`` point lies on and the
+    face's normal. The face is the points whose smoothed normal ``S`` agrees within ``agree_deg`` with the
+    face normal and that lie within ``depths`` m of its plane, refitted once per depth; its normal is the
+    plane fitted to its points (PCA), which averages a reconstruction's noisy normals over the whole face
+    (a sponge's: ±7° per sample, the plane within 1° of the true face), or their mean where the points do
+    not span a plane. Pushing a box at the middle of its face drives it straight; at a corner it spins."""
+    n, c = S[best], P[best]
+    cos = np.cos(np.radians(agree_deg))
+    face = np.zeros(len(P), dtype=bool)
+    for depth in depths:
+        f = (S @ n > cos) & (np.abs((P - c) @ n) <= depth)
+        if f.sum() < 3:
+            break
+        face = f
+        Q = P[face]
+        c = Q.mean(axis=0)
+        m = S[face].mean(axis=0)
+        m /= np.linalg.norm(m)
+        w, v = np.linalg.eigh(np.cov((Q - c).T))
+        plane = v[:, 0] * np.sign(v[:, 0] @ m)
+        n = plane if w[1] > 0 and w[0] < 0.3 * w[1] and plane @ m > np.cos(np.radians(30)) else m
+    if not face.any():
+        return P[best], S[best]
+    i = np.flatnonzero(face)[int(np.argmin(np.linalg.norm(P[face] - c, axis=1)))]
+    return P[i], n
 
 
 def sweep(
@@ -147,7 +182,8 @@ def sweep(
     obstacle_points: np.ndarray | None = None,
     target_mesh: trimesh.Trimesh | None = None,
 ) -> KeyPosePlan:
-    """Pre-sweep: tool function normal opposite the sampled target normal, ``sweep_offset`` away from it;
+    """Pre-sweep: tool function normal opposite the sampled target normal, the tool's function centroid in
+    line with the target point along the sweep direction, ``sweep_offset`` back along it from touching;
     post-sweep: along the (horizontal) sweep direction, far enough that the target moves ``sweep_distance``
     (the gap closed first, then the push). A target that :func:`rolls` (``target_mesh``, world) is pushed
     at ``roll_push_speed`` at most (the post-sweep's ``max_speed``, for the motion planner), so it hardly
@@ -195,7 +231,10 @@ def _sweep_once(
         R = lead(R, lever, d, s.sweep_lead_deg)
     cA = tool_fn.centroid
     reach = float((((tool_fn.points - cA) @ R.T) @ ns).min())  # tool surface closest to the target, along ns
-    pre = motion(R, cA, p + (s.sweep_offset - reach) * ns)
+    # Touching at p (the tool's nearest surface on the target's face there), backed off along the push:
+    # moving along d, the tool then meets the target at p, whatever the face's slant to d. Backing off
+    # along ns instead put a box turned 20° on the tool's edge, 2.5 cm beside its middle, and it spun.
+    pre = motion(R, cA, p - reach * ns - s.sweep_offset * d)
     if tool_points is not None:  # the whole tool slides over the table, never into it
         low = float((tool_points @ pre[:3, :3].T + pre[:3, 3])[:, 2].min())
         if low < s.table_z + s.table_clearance:
@@ -217,10 +256,7 @@ def _sweep_once(
         )
         if up > 0 and reaches(raised := shift(pre, up * UP)):
             pre, lifted = raised, True
-    # The tool's nearest point is ``sweep_offset`` from the target along ns; moving along d it closes on
-    # the target at -ns·d of its speed (taken as at least a half: a glancing face is not trusted further).
-    gap = s.sweep_offset / max(0.5, float(-(ns @ d)))
-    travel = s.sweep_distance + gap - (s.roll_coast if roll else 0.0)
+    travel = s.sweep_distance + s.sweep_offset - (s.roll_coast if roll else 0.0)
     post = shift(pre, travel * d)
     slow = {"max_speed": s.roll_push_speed} if roll else {}
     con = {

@@ -39,6 +39,10 @@ class PhysicsSettings:
     timestep: float = 1 / 500
     position_iterations: int = 20
     velocity_iterations: int = 1
+    # The tool's body (and so every contact island it is in: the fingers, the target): at 20 iterations a
+    # light rod squeezed between the fingers (a 5 mm chopstick, a pen, a ruler on edge) sank 4 mm into one
+    # finger and slipped out through it, the fingers closing on nothing; at 60 each is held at 11-25 N.
+    tool_position_iterations: int = 60
     arm_stiffness: float = 1e3
     arm_damping: float = 1e2
     arm_force_limit: float = 100.0

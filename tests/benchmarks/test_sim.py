@@ -156,3 +156,22 @@ def test_a_pipeline_episode_leaves_no_artifacts_unless_asked(tmp_path):
         else:  # the record and the pictures stay; masks, meshes and regions go
             assert files(out) == [] and summary["artifacts"].startswith("removed after each episode")
             assert all((out / p).exists() for p in rec.get("pictures", []))
+
+
+def test_a_thin_rod_lying_on_the_table_is_held_by_its_planned_grasp():
+    """A 5 mm chopstick lying flat (lift scene 30), grasped from above as the planner plans it on its
+    ground-truth parts: in the friction-only mode both fingers push on it (≥ 5 N each) and it stays in the
+    hand (under 5° and 5 mm of slip). At the world's default 20 solver iterations it squeezed out through a
+    finger and the fingers closed on nothing (``PhysicsSettings.tool_position_iterations``)."""
+    from services.benchmarks.sim import plan_with_truth, scene_of
+    from services.simulator.physics.episode import run_episode
+
+    scene = scene_of("lift", 30)
+    plan = plan_with_truth(scene, "chopstick", "chopstick", "chopstick", 0, 10.0)
+    assert plan["success"], plan.get("failure")
+    rec = run_episode(
+        scene, plan, "chopstick", scene.target.category, "chopstick", "chopstick", "handle", mode="physical"
+    )
+    ex = rec["execution"]
+    assert ex["grasp_ok"] and min(ex["grasp_forces"]) >= 5.0, ex
+    assert ex["slip_deg"] < 5.0 and ex["slip_m"] < 0.005, ex

@@ -325,6 +325,28 @@ def test_sweep_succeeds_pushing_along_the_direction_and_fails_pushing_elsewhere(
     assert not r.success and not r.flags["moved_along"]
 
 
+def test_a_contact_within_the_offset_but_apart_is_no_touch():
+    """Two blocks 8 mm apart on the table: PhysX lists their shapes as a contact pair (within its contact
+    offset) with zero force and 8 mm separation, which is no touch; pushed together they touch."""
+    w = PhysicsWorld()
+    a = _body(w, "block", T=_at(0.5, 0.0))
+    lo, hi = _part_x(build_object("block", 0), "block")
+    c = get_category("block")
+    b = w.add_body("block2", build_object("block", 0), _at(0.5 + (hi - lo) + 0.008, 0.0), c.density)
+    w.settle(0.1)
+    tol = TaskThresholds().touch_max_separation
+    cs = w.contacts(a, b)
+    assert cs, "PhysX reports the pair within its contact offset"
+    assert all(c.force == 0.0 and 0.006 < c.separation < 0.010 for c in cs)
+    assert not any(c.touches(tol) for c in cs)
+    touched = False
+    for _ in range(100):  # b slides into a
+        b.component.set_linear_velocity([-0.2, 0.0, 0.0])
+        w.step()
+        touched = touched or any(c.touches(tol) for c in w.contacts(a, b))
+    assert touched
+
+
 def _lift_world(under: bool):
     w = PhysicsWorld()
     basket = _body(w, "basket", T=_at(0.5, 0.0))

@@ -99,6 +99,7 @@ def execute(
     opening = float((plan.get("grasp") or {}).get("opening", MAX_OPENING / 2))
     q0 = np.concatenate([P[0], [opening, opening]]) if len(P) else HOME
     panda = world.add_panda(q0)
+    tool.component.set_solver_position_iterations(max(s.position_iterations, s.tool_position_iterations))
     ex = Execution(mode)
     t0 = world.time
     world.settle(s.settle_time)

@@ -81,13 +81,20 @@ class Body:
 @dataclass
 class Contact:
     """Summed contact between two bodies' shapes in one step: force (N) on the first, unit normal (world),
-    a point (world), and the parts involved (None for the robot or the ground)."""
+    a point (world), the parts involved (None for the robot or the ground), and the least separation of
+    its points (m; > 0: the shapes are within the contact offset but apart — PhysX reports such pairs with
+    zero force)."""
 
     force: float
     normal: np.ndarray
     point: np.ndarray
     part_a: int | None
     part_b: int | None
+    separation: float = 0.0
+
+    def touches(self, max_separation: float) -> bool:
+        """Whether the shapes touch: the contact pushes, or they are at most ``max_separation`` m apart."""
+        return self.force > 0.0 or self.separation <= max_separation
 
 
 class Panda:
@@ -273,6 +280,7 @@ class PhysicsWorld:
                     np.asarray(pt, dtype=np.float64),
                     self._part(a, shapes[ia]),
                     self._part(b, shapes[ib]),
+                    float(min(p.separation for p in points)),
                 )
             )
         return out

@@ -34,6 +34,9 @@ class TaskThresholds:
     pour_min_fraction: float = 0.9
     pour_sphere_density: float = 1000.0
     pour_sphere_friction: float = 0.0  # the content stands for a liquid: it flows, it does not pile up
+    # every task: a contact is a touch when it pushes or its shapes are at most this far apart (m); PhysX
+    # also reports shapes within its contact offset (1-2 cm apart) with zero force
+    touch_max_separation: float = 0.001
 
     def to_dict(self) -> dict:
         return asdict(self)

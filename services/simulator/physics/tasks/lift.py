@@ -7,7 +7,9 @@ Randomisation: the scene kit's.
 
 Success: the target's lowest point rose by at least ``lift_min_height`` and stayed that high for at least
 ``lift_min_duration`` (consecutive), the tool's function part was in contact with the target, and no finger
-touched the target.
+touched the target. A touch is a contact that pushes or whose shapes are at most ``touch_max_separation``
+apart: PhysX also lists shapes 1-2 cm apart (within its contact offset) as contacts, with zero force, and
+a finger passing 2 cm from a mug's handle had counted as touching it.
 """
 
 from __future__ import annotations
@@ -35,10 +37,15 @@ class Lift(TaskCheck):
         self.max_rise = max(self.max_rise, rise)
         self.up_time = self.up_time + dt if rise >= th.lift_min_height else 0.0
         self.best_up_time = max(self.best_up_time, self.up_time)
+        tol = th.touch_max_separation  # a pair within the contact offset but apart is no touch
         if not self.fn_contact:
-            self.fn_contact = any(c.part_a == ctx.tool_function for c in world.contacts(ctx.tool, ctx.target))
+            self.fn_contact = any(
+                c.part_a == ctx.tool_function and c.touches(tol) for c in world.contacts(ctx.tool, ctx.target)
+            )
         if not self.finger_contact:
-            self.finger_contact = any(world.contacts(ctx.target, link) for link in FINGER_LINKS)
+            self.finger_contact = any(
+                c.touches(tol) for link in FINGER_LINKS for c in world.contacts(ctx.target, link)
+            )
 
     def evaluate(self, world: PhysicsWorld, execution) -> TaskResult:
         th = self.th

@@ -142,7 +142,7 @@ def bench_grounding_2d(
 @bench_app.command("sim-scenes")
 def bench_sim_scenes(
     out: Annotated[
-        Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v5.json).")
+        Path, typer.Option(help="The scene set to write (services/common/assets/scenes-v6.json).")
     ],
     scenes: Annotated[int, typer.Option(help="Admitted scenes per task.")] = 20,
     tasks: Annotated[str, typer.Option(help="'all' or comma-separated planned tasks.")] = "all",
@@ -205,7 +205,7 @@ def bench_sim(
     trials: Annotated[int, typer.Option(help="Trials (seeds) per scene.")] = 3,
     mode: Annotated[str, typer.Option(help="attached or physical.")] = "attached",
     scene_set: Annotated[
-        Path | None, typer.Option(help="Scene set JSON (default services/common/assets/scenes-v5.json).")
+        Path | None, typer.Option(help="Scene set JSON (default services/common/assets/scenes-v6.json).")
     ] = None,
     reconstructor: Annotated[str | None, typer.Option(help="The pipeline's reconstructor.")] = None,
     keep_artifacts: Annotated[

@@ -1,14 +1,15 @@
 """The physics benchmark: methods run over a fixed, versioned set of scene-kit scenes, each episode's plan
 executed in SAPIEN and checked (``services.simulator.physics``).
 
-**Scene set** (``services/common/assets/scenes-v5.json``, built by ``grow2 bench sim-scenes``): per planned
+**Scene set** (``services/common/assets/scenes-v6.json``, built by ``grow2 bench sim-scenes``): per planned
 task, scene seeds from ``first_seed`` on; a scene is admitted only when the ``oracle`` method succeeds in
 physics with one of its acceptable tools when the set is built, and the task's check can judge every
 acceptable tool in it (``unjudgeable``: no pour with a closed kettle); the tools that did are recorded, with
 the thresholds and physics settings it was built with (a rebuild with other settings starts afresh). v4 was
 built afresh for real cavities in pour: a walled, open bottle, no content where a vessel has no cavity,
 small frictionless content, hollow parts' collision pieces that keep a bore open; v5 for objects that rest
-where the scene kit puts them (``shapes.rest_rotation``).
+where the scene kit puts them (``shapes.rest_rotation``); v6 for touches that push or nearly, the tool's
+body at 60 solver iterations and the sweep pushing at the middle of the target's fitted face.
 
 **Methods** (all with the same planner and physics):
 

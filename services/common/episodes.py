@@ -40,8 +40,10 @@ FAILURE_STAGES = (
 # v4: built afresh for pour on real cavities (v3's kettle and bottle "content" sat on their outside).
 # v5: built afresh after objects were stood on their stable facet (`shapes.rest_rotation`): v4 laid a
 # ladle, mallet, whisk, screwdriver or chopstick off its rest, and physics tipped or rolled it (up to 43 mm)
-# before the robot moved.
-SCENE_SET_VERSION = 5
+# before the robot moved. v6: built afresh for touches that push or nearly (TaskThresholds.
+# touch_max_separation), the tool's body at 60 solver iterations (thin rods stay in the fingers) and the
+# sweep pushing at the middle of the target's fitted face.
+SCENE_SET_VERSION = 6
 SCENE_SET = Path(__file__).resolve().parent / "assets" / f"scenes-v{SCENE_SET_VERSION}.json"
 
 

@@ -130,9 +130,9 @@ def test_the_committed_scene_set_still_passes_its_oracle(tmp_path):
     """The short CI version of the physics benchmark: the oracle on the first two admitted scenes of every
     task of the committed set (10 scenes, 1 method). Every task succeeds at least once and 9 of the 10
     succeed, as they did when the set was built — a physics, planner or task-check regression shows here.
-    One miss is allowed: the pan on pour scene 0 lands 75 % of its content on this machine kind (90 %
-    needed) with this planner and the previous one alike, though it passed where the set was built; a
-    pour that marginal moves between machines."""
+    One miss is allowed: the pan on pour scene 0 lands exactly the 90 % needed (18 of 20 spheres) on this
+    machine kind with the v6 set (on v5 it landed 75 % though it passed where the set was built); a pour
+    that marginal moves between machines, and planning is wall-time limited."""
     cfg = SimBenchSettings(("oracle",), scenes=2, trials=1)
     summary = run(tmp_path / "run", cfg)
     per = summary["methods"]["oracle"]

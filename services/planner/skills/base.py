@@ -142,8 +142,8 @@ class RegionGeometry:
         from scipy.spatial import cKDTree
 
         P, N = self.points, self.normals
-        k = min(k, len(P))
-        dist, idx = cKDTree(P).query(P, k=k, distance_upper_bound=radius)
+        # Missing neighbours (beyond radius, or fewer than k points) come back at distance inf, index len(P).
+        dist, idx = cKDTree(P).query(P, k=max(k, 2), distance_upper_bound=radius)
         ok = np.isfinite(dist)
         idx = np.where(ok, idx, 0)
         nb = N[idx]  # (N, k, 3)

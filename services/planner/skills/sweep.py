@@ -119,8 +119,7 @@ def sweep_normal(
     target's width and height, so the push goes through a ball and does not glance off it, and the normal is
     the direction's opposite, a sphere's there (a reconstructed ball's normals are noisy, and a tool face
     tilted to one of them slid the ball aside); variants take points further from that line."""
-    P, N = target_fn.points, target_fn.normals
-    score = N @ -direction
+    P = target_fn.points
     if not centred:
         S = target_fn.smoothed_normals()
         score = S @ -direction
@@ -129,6 +128,7 @@ def sweep_normal(
             return _face_centre(P, S, int(order[0]))
         i = order[min(variant // 8, len(order) - 1) * max(1, len(order) // 20)]
         return P[i], S[i]
+    score = target_fn.normals @ -direction
     good = np.flatnonzero(score >= score.max() - tol)
     side = np.cross(UP, direction)
     side /= max(float(np.linalg.norm(side)), 1e-12)
@@ -142,7 +142,11 @@ def sweep_normal(
 
 
 def _face_centre(
-    P: np.ndarray, S: np.ndarray, best: int, agree_deg: float = 25.0, depths: tuple = (0.01, 0.005)
+    P: np.ndarray,
+    S: np.ndarray,
+    best: int,
+    agree_deg: float = 25.0,
+    depths: tuple[float, ...] = (0.01, 0.005),
 ) -> tuple[np.ndarray, np.ndarray]:
     """(point (3,), unit normal (3,)), world frame: the middle of the face the ``best`` point lies on and the
     face's normal. The face is the points whose smoothed normal ``S`` agrees within ``agree_deg`` with the

@@ -78,20 +78,51 @@ class KeyPoseSettings(BaseSettings):
         description="how far a target that rolls runs on after a push at roll_push_speed (m), taken off the "
         "push: 0-3.4 cm for the scene kit's balls in SAPIEN",
     )
-    pour_height: float = Field(0.15, gt=0, description="pour point height above the rim")
+    pour_height: float = Field(0.15, gt=0, description="most pour point height above the rim (m)")
+    pour_min_height: float = Field(0.05, gt=0, description="least pour point height above the rim (m)")
+    pour_height_radii: float = Field(
+        1.5,
+        gt=0,
+        description="pour point height above the rim in the rim's radii, within [pour_min_height, "
+        "pour_height]: a stream falling 15 cm spreads and bounces out of a mug 9 cm across",
+    )
     pour_lateral: float = Field(
         0.5, ge=0, le=1, description="pour point distance from the rim centre / radius"
     )
     pre_pour_tilt_deg: float = Field(30.0, ge=0, le=90)
     post_pour_tilt_deg: float = Field(90.0, ge=0, le=135)
     pour_empty_tilt_deg: float = Field(
-        100.0,
+        125.0,
         ge=0,
         le=180,
         description="least turn (deg) of the vessel's opening from world up at the post-pour pose (a vessel "
-        "stands opening up when it is grasped). A pour direction near horizontal (a pan's, from its centroid "
-        "to its far rim) tilted to straight down holds the pan upright on its edge, and its wall keeps the "
-        "content in",
+        "stands opening up when it is grasped). A pour direction near horizontal (a pan's, a scoop's: from "
+        "the centroid to the far rim) tilted to straight down stands the vessel on its edge: a pan's wall "
+        "kept the content in at 90°, a scoop's (a 3 cm deep cup with a side handle) at 100°",
+    )
+    pre_pour_max_turn_deg: float = Field(
+        60.0,
+        ge=0,
+        le=180,
+        description="most turn (deg) of the vessel's opening from world up at the pre-pour pose, where the "
+        "content is placed: a pour direction along the vessel's axis (a cup's, a bottle's) tilted below "
+        "horizontal turns it upside down before the pour starts, and a cup placed horizontal spilled its "
+        "content beside a bowl on the way to the post-pour pose",
+    )
+    pour_max_turn_deg: float = Field(
+        180.0,
+        ge=0,
+        le=180,
+        description="most turn (deg) of the vessel's opening from world up at the post-pour pose (key-pose "
+        "variants 0-7 and 16-23, …): a bottle empties through its neck only turned upside down",
+    )
+    pour_reach_turn_deg: float = Field(
+        135.0,
+        ge=0,
+        le=180,
+        description="most turn (deg) of the opening at the post-pour pose in key-pose variants 8-15, 24-31, …: "
+        "a cup held by its sleeve and turned upside down over a small target puts the wrist on the target; "
+        "turned 135° it empties all the same",
     )
     pour_max_cover: float = Field(
         0.1,

@@ -258,13 +258,17 @@ def test_pour_tilts_over_the_rim(region):
     for k, tilt in zip(plan.poses, (S.pre_pour_tilt_deg, S.post_pour_tilt_deg), strict=True):
         _rigid(k.M)
         p = k.M[:3, :3] @ pt + k.M[:3, 3]
-        assert abs(p[2] - rim["centre"][2] - S.pour_height) < MM
+        height = np.clip(S.pour_height_radii * rim["radius"], S.pour_min_height, S.pour_height)
+        assert abs(p[2] - rim["centre"][2] - height) < MM
         lateral = np.linalg.norm(p[:2] - np.array(rim["centre"][:2]))
         assert abs(lateral - S.pour_lateral * rim["radius"]) < MM
         d = k.M[:3, :3] @ out
         elev = np.degrees(np.arcsin(out[2]))  # the pour direction above horizontal as the kettle stands
-        # Tilted below horizontal; the opening (world up as it stood) turned at least pour_empty_tilt_deg.
-        turn = max(elev + tilt, S.pour_empty_tilt_deg if k.name == "post-pour" else 0.0)
+        # Tilted below horizontal; the opening (world up as it stood) turned within [pour_empty_tilt_deg,
+        # pour_max_turn_deg] at the post-pour pose, at most pre_pour_max_turn_deg at the pre-pour pose.
+        post = k.name == "post-pour"
+        least, most = (S.pour_empty_tilt_deg, S.pour_max_turn_deg) if post else (0.0, S.pre_pour_max_turn_deg)
+        turn = float(np.clip(elev + tilt, least, most))
         assert abs(np.degrees(np.arccos(np.clip((k.M[:3, :3] @ [0, 0, 1])[2], -1, 1))) - turn) < DEG
         if turn == elev + tilt:
             assert abs(np.degrees(np.arcsin(-d[2])) - tilt) < DEG
@@ -644,3 +648,58 @@ def test_a_side_push_turns_the_far_end_of_the_tool_forward(region):
     np.testing.assert_allclose(lead(np.eye(3), np.array([0.0, 0.2, 0.0]), d, 10.0), np.eye(3))
     turned = lead(np.eye(3), np.array([0.2, 0.0, 0.0]), d, 10.0) @ [1.0, 0.0, 0.0]
     assert turned[1] > 0 and abs(np.degrees(np.arcsin(turned[1])) - 10.0) < 1e-6
+
+
+def test_a_cup_held_by_its_sleeve_pours_over_the_lip_facing_the_target(region):
+    """A cup's pour direction runs along its axis (the sleeve's centroid to the rim's is straight up): tilted
+    30° below horizontal it would stand upside down at the pre-pour pose, and every rim point is as far from
+    the grasp. The pre-pour turns its opening at most pre_pour_max_turn_deg; the pour point is the lip, the
+    rim point lowest once tipped, placed over the target and on its side towards the target's centre."""
+    tool = region("cup", "rim", at=(0.4, 0.3))
+    grasp = region("cup", "sleeve", at=(0.4, 0.3))
+    target = region("bowl", "rim", at=(0.6, -0.1))
+    plan = key_poses("pour", grasp, tool, target, S)
+    out = np.array(plan.vectors["pour_direction"])
+    assert np.degrees(np.arcsin(out[2])) > 80  # along the cup's axis
+    turns = [np.degrees(np.arccos(np.clip((k.M[:3, :3] @ [0, 0, 1])[2], -1, 1))) for k in plan.poses]
+    assert abs(turns[0] - S.pre_pour_max_turn_deg) < DEG
+    assert turns[1] >= S.pour_empty_tilt_deg - DEG
+    pt = np.array(plan.vectors["pour_point"])
+    R_post, t_post = plan.poses[1].M[:3, :3], plan.poses[1].M[:3, 3]
+    world = tool.points @ R_post.T + t_post
+    lip = R_post @ pt + t_post
+    assert lip[2] <= world[:, 2].min() + MM  # the lowest point of the tipped rim
+    rim = plan.vectors["rim"]
+    c = np.array(rim["centre"][:2])
+    # The rest of the tipped rim lies beyond the lip towards the target's centre: the cup leans over it.
+    assert np.linalg.norm(world[:, :2].mean(0) - c) < np.linalg.norm(lip[:2] - c)
+    for k in plan.poses:  # the lip stays put, over the target
+        p = k.M[:3, :3] @ pt + k.M[:3, 3]
+        np.testing.assert_allclose(p, lip, atol=MM)
+        assert abs(np.linalg.norm(p[:2] - c) - S.pour_lateral * rim["radius"]) < MM
+
+
+def test_pour_variants_try_the_reach_turn_and_a_lower_stream_over_a_small_target(region):
+    """Variants 8-15 cap the post-pour turn at pour_reach_turn_deg (a cup upside down over a mug put the
+    wrist on it); the pour point's height is pour_height_radii rim radii, within [pour_min_height,
+    pour_height]."""
+    tool = region("cup", "rim", at=(0.4, 0.3))
+    grasp = region("cup", "sleeve", at=(0.4, 0.3))
+    target = region("bowl", "rim", at=(0.6, -0.1))
+
+    def post_turn(v: int) -> float:
+        k = key_poses("pour", grasp, tool, target, S, variant=v).poses[1]
+        return float(np.degrees(np.arccos(np.clip((k.M[:3, :3] @ [0, 0, 1])[2], -1, 1))))
+
+    assert post_turn(0) > 175  # along the axis (about 89° up) + 90°: upside down
+    assert abs(post_turn(8) - S.pour_reach_turn_deg) < DEG
+    r = key_poses("pour", grasp, tool, target, S).vectors["rim"]["radius"]
+    for scale, want in ((1.0, None), (0.01, S.pour_min_height), (100.0, S.pour_height)):
+        small = target.points.copy()
+        c = small.mean(0)
+        small[:, :2] = c[:2] + (small[:, :2] - c[:2]) * scale
+        t = RegionGeometry.from_points(small, target.normals)
+        plan = key_poses("pour", grasp, tool, t, S)
+        pt, k = np.array(plan.vectors["pour_point"]), plan.poses[0]
+        h = (k.M[:3, :3] @ pt + k.M[:3, 3])[2] - float(small[:, 2].max())
+        assert abs(h - (want if want is not None else S.pour_height_radii * r)) < MM

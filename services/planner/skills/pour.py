@@ -73,28 +73,28 @@ def pour(
     variant: int = 0,
     tool_points: np.ndarray | None = None,
 ) -> KeyPosePlan:
-    """Receiving rim circle on the target; pour point on the spout, biased away from the grasp; pour direction
-    from :func:`pour_direction` (``tool_points``: the whole tool, (N, 3) world). Pre-pour: pour
-    point ``pour_height`` above the rim at ``pour_lateral`` × radius from its centre (on the side towards the
-    tool), pour direction tilted ``pre_pour_tilt_deg`` below horizontal towards the rim centre; post-pour:
-    same point, tilted ``post_pour_tilt_deg``, and further when that turns the vessel's opening (world up
-    as it stood) less than ``pour_empty_tilt_deg`` from up."""
+    """Receiving rim circle on the target; pour direction from :func:`pour_direction` (``tool_points``: the
+    whole tool, (N, 3) world); pour point the spout's lip, its point lowest at the post-pour pose
+    (``variant`` takes the next lowest). Pre-pour: pour point ``pour_height`` above the rim at
+    ``pour_lateral`` × radius from its centre (on the side towards the tool), pour direction tilted
+    ``pre_pour_tilt_deg`` below horizontal towards the rim centre, the vessel's opening (world up as it stood)
+    turned at most ``pre_pour_max_turn_deg``; post-pour: same point, tilted ``post_pour_tilt_deg``, the
+    opening's turn kept within [``pour_empty_tilt_deg``, ``pour_max_turn_deg``]. World frame, metres."""
     rim_top = float(target_fn.points[:, 2].max())
     lo, hi = target_fn.points[:, :2].min(0), target_fn.points[:, :2].max(0)
     centre = np.array([*(lo + hi) / 2, rim_top])
     radius = float((hi - lo).max()) / 2
     spout = pour_region(tool_fn, grasp, s.pour_tip_fraction)
     out_dir = pour_direction(spout, grasp, tool_fn, tool_points)
-    far = np.argsort(-np.linalg.norm(spout.points - grasp.centroid, axis=1), kind="stable")
-    pour_pt = spout.points[far[min(variant, len(far) - 1)]]
     # Approach side: from the tool's current side of the target, horizontally.
     side = (tool_fn.centroid - centre) * [1.0, 1.0, 0.0]
     side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else np.array([-1.0, 0.0, 0.0])
     side = about(UP, spin(variant)) @ side
-    place = centre + s.pour_lateral * radius * side + s.pour_height * UP
+    height = float(np.clip(s.pour_height_radii * radius, s.pour_min_height, s.pour_height))
+    place = centre + s.pour_lateral * radius * side + height * UP
     toward = -side  # horizontal, towards the rim centre
 
-    def oriented(tilt_deg: float, least_deg: float = 0.0) -> np.ndarray:
+    def oriented(tilt_deg: float, least_deg: float, most_deg: float) -> np.ndarray:
         horiz = out_dir * [1.0, 1.0, 0.0]
         yaw = (
             rotation_between(horiz / np.linalg.norm(horiz), toward)
@@ -105,11 +105,21 @@ def pour(
         elev = np.arcsin(np.clip(d0[2], -1, 1))
         axis = np.cross(UP, toward)
         # Positive rotation about UP×toward tips down; world up (the standing vessel's opening) turns by the
-        # whole angle, which is at least ``least_deg``.
-        return about(axis, max(elev + np.radians(tilt_deg), np.radians(least_deg))) @ yaw
+        # whole angle, kept within [least_deg, most_deg].
+        turn = np.clip(elev + np.radians(tilt_deg), np.radians(least_deg), np.radians(most_deg))
+        return about(axis, float(turn)) @ yaw
 
-    R_pre = oriented(s.pre_pour_tilt_deg)
-    R_post = oriented(s.post_pour_tilt_deg, s.pour_empty_tilt_deg)
+    # Variants: 8 approach sides (``spin``) at the full turn, the same at the reach turn (a cup turned
+    # upside down over a small target puts the arm's wrist on it), then the next lip points.
+    most = s.pour_max_turn_deg if (variant // 8) % 2 == 0 else min(s.pour_reach_turn_deg, s.pour_max_turn_deg)
+    R_pre = oriented(s.pre_pour_tilt_deg, 0.0, s.pre_pour_max_turn_deg)
+    R_post = oriented(s.post_pour_tilt_deg, min(s.pour_empty_tilt_deg, most), most)
+    # The pour point is the lip: the spout points lowest once tipped to the post-pour pose, where the
+    # content leaves the vessel (on the far side of the spout from the grasp: the tip turns away from it).
+    # The spout point farthest from the grasp is not the lip of a vessel whose pour direction is near its
+    # axis (a cup held by its sleeve, a bottle): any point around the rim is as far.
+    low = np.argsort(spout.points @ R_post[2], kind="stable")
+    pour_pt = spout.points[low[min(variant // 16, len(low) - 1)]]
     pre = motion(R_pre, pour_pt, place)
     post = motion(R_post, pour_pt, place)
     rim = {"centre": centre.tolist(), "radius": radius}
@@ -122,7 +132,7 @@ def pour(
                 {
                     "tilt_deg": s.pre_pour_tilt_deg,
                     "pour_direction": (R_pre @ out_dir).tolist(),
-                    "height": s.pour_height,
+                    "height": height,
                 },
             ),
             KeyPose(
@@ -131,7 +141,7 @@ def pour(
                 {
                     "tilt_deg": s.post_pour_tilt_deg,
                     "pour_direction": (R_post @ out_dir).tolist(),
-                    "height": s.pour_height,
+                    "height": height,
                 },
             ),
         ],

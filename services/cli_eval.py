@@ -158,8 +158,9 @@ def bench_sim_scenes(
     recheck: Annotated[
         bool,
         typer.Option(
-            help="Run the oracle again on the given tasks' admitted scenes first (after a planner or physics "
-            "change): a scene it no longer solves is dropped and its seat refilled from the next seeds."
+            help="Run the oracle again on the given tasks' admitted scenes first, on every acceptable tool "
+            "(after a planner or physics change): the tools that succeed now are recorded, and a scene it no "
+            "longer solves is dropped and its seat refilled from the next seeds."
         ),
     ] = False,
 ) -> None:

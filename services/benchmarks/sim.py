@@ -296,8 +296,9 @@ def build_scene_set(
     every scene tried, so an interrupted build keeps what it admitted and a rerun continues from it. A
     rerun skips the seeds it rejected, unless ``retry_rejected`` (``tasks``' rejected seeds are tried again:
     what ``built_with`` does not record, such as a planner change, may admit them now). ``recheck`` runs the
-    oracle again on ``tasks``' admitted scenes first: a tool that no longer succeeds leaves ``tools_ok``, a
-    scene left with none is moved to the rejected seeds (its seat refilled by the next seeds), and
+    oracle again on ``tasks``' admitted scenes first, on every acceptable tool: ``tools_ok`` becomes the
+    tools that succeed now (one that no longer does leaves it, one that now does joins it), a scene left
+    with none is moved to the rejected seeds (its seat refilled by the next seeds), and
     ``rechecked`` records per task how many scenes were kept and which seeds were dropped."""
     th = TaskThresholds()
     built_with = {
@@ -368,7 +369,7 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
             keep.append(entry)
             continue
         s = scene_of(entry["task"], entry["seed"])
-        tools = [] if unjudgeable(s, th) else entry["tools_ok"]
+        tools = [] if unjudgeable(s, th) else [a["category"] for a in s.acceptable_tools()]
         ok = [c for c in tools if truth_episode(s, c, mode, 0, timeout, th)["success"]]
         rec = found[entry["task"]]
         if ok:

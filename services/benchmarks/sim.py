@@ -333,11 +333,7 @@ def build_scene_set(
                 s = scene_of(task, seed)
                 why = unjudgeable(s, th)
                 if why is None:
-                    ok = [
-                        acc["category"]
-                        for acc in s.acceptable_tools()
-                        if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]
-                    ]
+                    ok = _oracle_tools(s, mode, timeout, th)
             except SceneError:
                 pass
             if ok:
@@ -359,6 +355,15 @@ def build_scene_set(
     return doc
 
 
+def _oracle_tools(s: Scene, mode: str, timeout: float, th: TaskThresholds) -> list[str]:
+    """The acceptable tools of ``s`` with which the oracle (trial 0) succeeds, in the task table's order."""
+    return [
+        acc["category"]
+        for acc in s.acceptable_tools()
+        if truth_episode(s, acc["category"], mode, 0, timeout, th)["success"]
+    ]
+
+
 def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, out: Path, progress) -> None:
     """Run the oracle (trial 0) again on ``tasks``' admitted scenes of ``doc``, in place (see
     ``build_scene_set``), then write ``out``."""
@@ -369,8 +374,7 @@ def _recheck(doc: dict, tasks, mode: str, timeout: float, th: TaskThresholds, ou
             keep.append(entry)
             continue
         s = scene_of(entry["task"], entry["seed"])
-        tools = [] if unjudgeable(s, th) else [a["category"] for a in s.acceptable_tools()]
-        ok = [c for c in tools if truth_episode(s, c, mode, 0, timeout, th)["success"]]
+        ok = [] if unjudgeable(s, th) else _oracle_tools(s, mode, timeout, th)
         rec = found[entry["task"]]
         if ok:
             keep.append(entry | {"tools_ok": ok})

@@ -94,16 +94,16 @@ def pour(
     place = centre + s.pour_lateral * radius * side + height * UP
     toward = -side  # horizontal, towards the rim centre
 
+    # The pour direction yawed to face the rim centre, its elevation, and the axis that tips it down: the
+    # same for both key poses.
+    horiz = out_dir * [1.0, 1.0, 0.0]
+    yaw = (
+        rotation_between(horiz / np.linalg.norm(horiz), toward) if np.linalg.norm(horiz) > 1e-6 else np.eye(3)
+    )
+    elev = np.arcsin(np.clip((yaw @ out_dir)[2], -1, 1))
+    axis = np.cross(UP, toward)
+
     def oriented(tilt_deg: float, least_deg: float, most_deg: float) -> np.ndarray:
-        horiz = out_dir * [1.0, 1.0, 0.0]
-        yaw = (
-            rotation_between(horiz / np.linalg.norm(horiz), toward)
-            if np.linalg.norm(horiz) > 1e-6
-            else np.eye(3)
-        )
-        d0 = yaw @ out_dir
-        elev = np.arcsin(np.clip(d0[2], -1, 1))
-        axis = np.cross(UP, toward)
         # Positive rotation about UP×toward tips down; world up (the standing vessel's opening) turns by the
         # whole angle, kept within [least_deg, most_deg].
         turn = np.clip(elev + np.radians(tilt_deg), np.radians(least_deg), np.radians(most_deg))

@@ -185,6 +185,13 @@ class MotionSettings:
     # Under the 5 mm a sweep keeps off the table at its pre-pose; a pre-pose nearer something than that is
     # planned to with the tool as it is. 0: the mesh as it is.
     tool_margin: float = 0.004
+    # On the way from the start to the pre-grasp the arm keeps this far (m) from the tool it is about to
+    # grasp: a reconstruction's unseen back is up to ~1 cm inside the real one (pour scene 11's bottle),
+    # and an arm planned past it with no margin knocked the real bottle over before the fingers closed. A
+    # pre-grasp not reachable so is planned to with the tool as it is; the grasp's straight approach
+    # always sees the tool as it is. 0: no margin.
+    approach_margin: float = 0.015
+    approach_tries: int = 3  # RRT paths to the pre-grasp tried with the margin before planning without it
     # A pair whose planned trajectory the independent re-check rejects is planned again with another seed
     # this many times before the next pair: the time parameterisation smooths RRT's checked polyline into a
     # spline that can cut a corner through something (cut scene 16 of bench/planning.py: the only pair that

@@ -426,6 +426,7 @@ class PandaPlanner:
         screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear)
         # The margins to try, largest first, grown once for every pair (see :meth:`_planned`).
         carried = [grown(tool, m) for m in (cfg.tool_margin, cfg.tool_margin / 4) if m > 0]
+        approach = grown(tool, cfg.approach_margin) if cfg.approach_margin > 0 else None
         order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
 
         def result(ok: bool, *extra) -> MotionResult:
@@ -446,7 +447,18 @@ class PandaPlanner:
             for replan in range(cfg.recheck_replans + 1):
                 seed = cfg.seed + attempt + 1000 * replan  # replan 0: the seed it always had
                 res = self._planned(
-                    q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried, seed
+                    q,
+                    tool,
+                    target,
+                    grasp,
+                    ee,
+                    obstacles,
+                    point_cloud,
+                    table,
+                    table_z,
+                    carried,
+                    seed,
+                    approach,
                 )
                 if isinstance(res, Trajectory) and speed_limits is not None:
                     res = slowed(res, speed_limits(variant), _hand_position)
@@ -463,7 +475,19 @@ class PandaPlanner:
         return result(False, None, None, [], None)
 
     def _planned(
-        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, carried, seed: int
+        self,
+        q,
+        tool,
+        target,
+        grasp,
+        ee,
+        obstacles,
+        point_cloud,
+        table,
+        table_z,
+        carried,
+        seed: int,
+        approach=None,
     ) -> Trajectory | dict:
         """One :meth:`_attempt` with mplib/OMPL seeded by ``seed``, the tool carried to the pre-pose grown by
         the first margin in ``carried`` (meshes, largest margin first) with which the pre-pose is reachable,
@@ -473,7 +497,9 @@ class PandaPlanner:
 
         for mesh in [*carried, None]:
             mplib.set_global_seed(seed)
-            res = self._attempt(q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, mesh)
+            res = self._attempt(
+                q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, mesh, approach
+            )
             if not (isinstance(res, dict) and mesh is not None and res["step"] == ee[0][0]):
                 return res
         return res
@@ -493,15 +519,29 @@ class PandaPlanner:
         )
 
     def _attempt(
-        self, q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z=0.0, carried=None
+        self,
+        q,
+        tool,
+        target,
+        grasp,
+        ee,
+        obstacles,
+        point_cloud,
+        table,
+        table_z=0.0,
+        carried=None,
+        approach=None,
     ) -> Trajectory | dict:
-        """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; to the first key pose
-        the hand carries ``carried`` (the tool :func:`grown` by the margin; None: the tool itself). A
-        trajectory, or the failed step."""
+        """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; to the pre-grasp the
+        arm keeps clear of ``approach`` (the tool grown by ``approach_margin``; None, or the pre-grasp not
+        reachable so: the tool itself), to the first key pose the hand carries ``carried`` (the tool
+        :func:`grown` by the margin; None: the tool itself). A trajectory, or the failed step."""
         cfg = self.cfg
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
-        pl = self.world(tool, target, obstacles, point_cloud, table, table_z)
+        pl = self.world(
+            tool if approach is None else approach, target, obstacles, point_cloud, table, table_z
+        )
         art = pl.robot.get_name()
         acm = pl.planning_world.get_allowed_collision_matrix()
         pieces: list[tuple[str, np.ndarray]] = []
@@ -551,10 +591,35 @@ class PandaPlanner:
             cur = np.concatenate([pos[-1], cur[7:]])
             return None
 
-        approach = grasp.T_world_ee[:3, 2]
         pre = grasp.T_world_ee.copy()
-        pre[:3, 3] -= cfg.pregrasp_distance * approach
-        if (err := go("pre-grasp", pre)) is not None:
+        pre[:3, 3] -= cfg.pregrasp_distance * grasp.T_world_ee[:3, 2]  # back along the approach
+
+        def grazes(pos: np.ndarray) -> bool:
+            """Whether a waypoint of ``pos`` (n, 7) collides: RRT checks its edges at a resolution coarser
+            than a link's few-cm sweep, so a path it returns can pass through a margin between checks."""
+            pw = pl.planning_world
+            for x in pos:
+                pw.set_qpos_all(np.concatenate([x[:7], cur[7:]])[pl.move_group_joint_indices])
+                if pw.check_collision():
+                    return True
+            pw.set_qpos_all(cur[pl.move_group_joint_indices])
+            return False
+
+        start = cur.copy()
+        err = "no try"
+        for _ in range(cfg.approach_tries if approach is not None else 1):
+            err = go("pre-grasp", pre)
+            if err is None and approach is not None and grazes(pieces[-1][1]):
+                pieces.pop()
+                cur, err = start.copy(), "pre-grasp: the path passes within the approach margin"
+            if err is None:
+                break
+        if approach is not None:  # from here on the tool as it is
+            pl.planning_world.remove_object("tool")
+            pl.planning_world.add_object(self._fcl_object("tool", tool))
+            if err is not None:
+                err = go("pre-grasp", pre)
+        if err is not None:
             return {"step": "pre-grasp", "reason": err}
         for link in HAND_LINKS:  # the fingers close around the tool
             acm.set_entry("tool", link, True)

@@ -49,7 +49,7 @@ TASK_ORDER = ("pry", "spread", "scoop", "stir", "poke", "press", "pour", "sweep"
 FUNCTION_PARTS: dict[str, dict[str, float]] = {
     "pound": {"head": 1.0, "cover": 0.75, "roller": 0.7, "cooking surface": 0.65, "jaw": 0.6, WHOLE: 0.55},
     "cut": {"blade": 1.0, "rim": 0.6, WHOLE: 0.45},
-    "lift": {"shaft": 1.0, "tip": 0.75, WHOLE: 0.8, "barrel": 0.7, "handle": 0.5},
+    "lift": {"shaft": 1.0, "barrel": 0.8, "tip": 0.75, WHOLE: 0.8, "handle": 0.5},
     "sweep": {"bristles": 1.0, "lip": 0.8, "blade": 0.7, "cover": 0.6, WHOLE: 0.6},
     "pour": {"spout": 1.0, "neck": 0.9, "rim": 0.65, "bowl": 0.7},
     "scoop": {"bowl": 1.0, "blade": 0.6},

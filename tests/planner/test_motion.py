@@ -331,3 +331,63 @@ def test_a_path_the_re_check_rejects_is_planned_again_for_the_same_pair():
     res = PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves, validator=reject_first)
     assert not res.success and len(seen) == 1
     assert res.failures[0]["step"] == "re-check" and res.failures[0]["reason"] == "rejected by the test"
+
+
+def test_the_arm_keeps_the_approach_margin_from_the_tool_on_the_way_to_the_pre_grasp():
+    """A 70 cm pole grasped from its far side: the arm reaches round it. Planned with no margin the path
+    passes 6 mm from the pole; with ``approach_margin`` no robot link comes nearer than the margin (less
+    2 mm between waypoints) on the way to the pre-grasp, on every seed that plans (the reconstruction's
+    unseen back may be that far inside the real tool)."""
+    from services.planner.grasps import AntipodalSampler
+    from services.planner.motion import PandaPlanner
+
+    pole = trimesh.creation.box((0.03, 0.03, 0.70))
+    pole.apply_translation([0.55, 0.0, 0.35])
+    pole = trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(pole.vertices, pole.faces, 0.01))
+    target = trimesh.creation.box((0.1, 0.1, 0.05))
+    target.apply_translation([0.45, -0.35, 0.025])
+    band = (pole.triangles_center[:, 2] > 0.2) & (pole.triangles_center[:, 2] < 0.3)
+    g = RegionGeometry.from_faces(np.asarray(pole.vertices), pole.faces[band], 2000)
+    grasps = AntipodalSampler().sample(pole, g.points, g.normals, [target], table_height=0.0)
+    far = [x for x in grasps if x.T_world_ee[0, 2] < -0.5]  # approaching towards the robot
+    assert far
+    moves = [("pre-pour", translation([0.0, -0.2, 0.05])), ("pour", translation([0.0, -0.22, 0.05]))]
+    model = PandaModel()
+    cm = trimesh.collision.CollisionManager()
+    cm.add_object("tool", pole)
+    robot = model.robot_manager()
+
+    def nearest(margin: float, seed: int) -> float | None:
+        cfg = MotionSettings(approach_margin=margin, variants=1, max_attempts=5, timeout=30.0, seed=seed)
+        res = PandaPlanner(cfg).plan(HOME, pole, target, far, lambda v: moves)
+        if not res.success:
+            return None
+        name, a, b = res.trajectory.segments[0]
+        assert name == "pre-grasp"
+        gaps = []
+        for q in res.trajectory.positions[a:b]:
+            poses = model.fk(q, res.finger_opening)
+            for link, (_, off) in model.meshes.items():
+                robot.set_transform(link, poses[link] @ off)
+            gaps.append(robot.min_distance_other(cm))
+        return min(gaps)
+
+    exact = nearest(0.0, 0)
+    assert exact is not None and exact < 0.01
+    kept = [d for d in (nearest(0.015, seed) for seed in range(3)) if d is not None]
+    assert kept and min(kept) >= 0.013
+
+
+def test_an_approach_margin_the_pre_grasp_cannot_keep_is_dropped():
+    """30 cm: the hand at the pre-grasp is 8 cm from the hammer; planned with the hammer as it is."""
+    from services.planner.grasps import AntipodalSampler
+    from services.planner.motion import PandaPlanner
+
+    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
+    tm_, tool = _placed(tc, tat, tyaw)
+    _, target = _placed(gc, gat)
+    g = _region(tm_, tool, gp)
+    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    moves = [("pre-pound", translation([0.0, -0.1, 0.2])), ("pound", translation([0.0, -0.1, 0.18]))]
+    cfg = MotionSettings(approach_margin=0.3, variants=1, max_attempts=3, timeout=20.0)
+    assert PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves).success

@@ -104,3 +104,12 @@ def test_a_given_task_type_steers_the_choice_when_the_instruction_names_no_task(
     assert (s.tool, s.function_part, s.task_type) == ("knife", "blade", "cut")
     s = select("do something with the cake", cands, task="scoop")  # unplanned: reported as "other"
     assert (s.tool, s.function_part, s.task_type) == ("ladle", "bowl", "other")
+
+
+def test_a_pen_lifts_a_mug_on_its_barrel_not_its_writing_tip():
+    """The barrel goes through the handle; a pen's tip is a 2 cm cone beyond it (lifting on it, the
+    barrel carried the mug and the part the plan aimed with never touched: lift scenes 15 and 23)."""
+    s = select("lift the mug", [_cand("mug", (0.09, 0.09, 0.10)), _cand("pen", (0.14, 0.01, 0.01))])
+    assert (s.tool, s.function_part, s.grasp_part) == ("pen", "barrel", "barrel")
+    hook = select("lift the mug", [_cand("mug", (0.09, 0.09, 0.10)), _cand("hook", (0.2, 0.03, 0.01))])
+    assert (hook.function_part, hook.grasp_part) == ("tip", "shaft")  # unchanged: a hook catches on its tip

@@ -35,6 +35,13 @@ class KeyPoseSettings(BaseSettings):
     insert_offset: float = Field(0.06, gt=0, description="pre-insert distance between vector origins")
     insert_distance: float = Field(0.10, gt=0, description="post-insert motion along the insertion vector")
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
+    lift_hand_clearance: float = Field(
+        0.015,
+        ge=0,
+        description="at the post-insert pose the hand and open fingers keep this far (m) from the target: "
+        "a lift fails when a finger touches it, and a reconstructed handle is a few mm off the real one (a "
+        "pen grasped 5 cm from its inserted end touched the mug with a finger: lift scene 42)",
+    )
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")
     sweep_lead_deg: float = Field(

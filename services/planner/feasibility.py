@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 import trimesh
@@ -106,13 +107,14 @@ def check_feasibility(
     positions, rad); ``table_z``: the table top's height in the base frame (m)."""
     from services.planner.motion import (
         TABLE,
+        HandClearance,
         IKScreen,
         PairScreen,
         PandaPlanner,
         ToolClearance,
         pair_order,
     )
-    from services.planner.tool_use import grasp_demotion, obstacle_points, surface_points
+    from services.planner.tool_use import grasp_demotion, hand_clearances, obstacle_points, surface_points
 
     s = settings or FeasibilitySettings()
     ks = (key_settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
@@ -159,12 +161,16 @@ def check_feasibility(
     # The planner's own key-pose inputs (services.planner.tool_use), so a pair index means the same there.
     tool_pts, others = surface_points(tool), obstacle_points([], point_cloud)
 
+    @cache
+    def plan_for(variant: int):
+        return key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others, target)
+
     def motions(variant: int) -> list[tuple[str, np.ndarray]]:
-        plan = key_poses(task, grasp_region, tool_fn, target_fn, ks, variant, None, tool_pts, others, target)
-        return [(kp.name, kp.M) for kp in plan.poses]
+        return [(kp.name, kp.M) for kp in plan_for(variant).poses]
 
     clear = ToolClearance(tool, target, [], point_cloud)
-    screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance, clear)
+    hand = (HandClearance(target), lambda v: hand_clearances(plan_for(v)))
+    screen = PairScreen(motions, tool_pts, ik, table_z, planner.cfg.pregrasp_distance, clear, hand)
     order = pair_order(len(grasps), planner.cfg.variants, planner.cfg.max_attempts)
     why: Counter = Counter()
     reached, k = None, 0  # k: pairs IK-screened (the costly part; the table and reach tests are not counted)

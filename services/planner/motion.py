@@ -250,6 +250,32 @@ class ToolClearance:
         return None
 
 
+class HandClearance:
+    """Whether the hand and open fingers at a key pose keep a distance from the target (a lift's fingers
+    must not touch what they lift): the gripper's fill points (:meth:`GripperModel.fill_points`) against
+    area-uniform samples of the target's surface (``n``, about 3 mm apart on a mug)."""
+
+    def __init__(self, target: trimesh.Trimesh, n: int = 6000) -> None:
+        from scipy.spatial import cKDTree
+
+        from services.common.geometry import sample_surface
+        from services.planner.grasps import GripperModel
+
+        pts, _ = sample_surface(np.asarray(target.vertices), np.asarray(target.faces), n, seed=0)
+        self.tree, self.gripper = cKDTree(pts), GripperModel()
+
+    def __call__(self, T_world_ee: np.ndarray, opening: float, clearance: float) -> float | None:
+        """The nearest target point's distance (m) to the hand at ``T_world_ee`` with fingers at ``opening``
+        when it is under ``clearance``, else None."""
+        near = np.inf
+        for m, T in self.gripper.parts(T_world_ee, opening):
+            d, _ = self.tree.query(
+                self.gripper.fill_points(m) @ T[:3, :3].T + T[:3, 3], distance_upper_bound=clearance
+            )
+            near = min(near, float(d.min()))
+        return near if near < clearance else None
+
+
 def pair_order(n_grasps: int, n_variants: int, diagonal: int) -> list[tuple[int, int]]:
     """Every (grasp index, key-pose variant) pair of the ``n_grasps`` × ``n_variants`` grid, in the order
     they are tried: first the diagonal k → (k mod n_grasps, k) for k < ``diagonal`` (each ranked grasp with
@@ -265,7 +291,8 @@ class PairScreen:
     """Cheap necessary conditions for a (grasp, key-pose variant) pair, checked before any motion is
     planned: the tool above the table at every key pose (:func:`tool_under_table`), every hand pose
     within reach (:func:`reach_problem`), with a ``clearance`` the carried tool clear of the scene at every
-    key pose (:class:`ToolClearance`) and, with an ``ik`` screen, a collision-free IK solution for the
+    key pose (:class:`ToolClearance`), with ``hand`` (a :class:`HandClearance` and ``variant`` → {key-pose
+    name: clearance, m}) the hand that far from the target at those key poses and, with an ``ik`` screen, a collision-free IK solution for the
     pre-grasp, the grasp and each key pose (:class:`IKScreen`). ``key_poses(variant)`` → [(name, M)]
     object-level motions, computed once per variant; a variant whose motions repeat an earlier one's is
     reported as such (``motions`` → None) so it is not tried twice."""
@@ -278,8 +305,9 @@ class PairScreen:
         table_z: float = 0.0,
         pregrasp_distance: float = 0.08,
         clearance: ToolClearance | None = None,
+        hand: tuple[HandClearance, Callable[[int], dict[str, float]]] | None = None,
     ) -> None:
-        self.key_poses, self.tool_pts, self.ik = key_poses, tool_points, ik
+        self.key_poses, self.tool_pts, self.ik, self.hand = key_poses, tool_points, ik, hand
         self.table_z, self.pregrasp, self.clearance = table_z, pregrasp_distance, clearance
         self._motions: dict[int, list[tuple[str, np.ndarray]] | None] = {}
         self._under: dict[int, tuple[str, str] | None] = {}
@@ -321,6 +349,15 @@ class PairScreen:
         for n, T in poses:
             if (r := reach_problem(T, self.table_z)) is not None:
                 return n, r
+        if self.hand is not None:
+            near, clearances = self.hand
+            for n, T in poses:
+                c = clearances(variant).get(n, 0.0)
+                if c > 0 and (d := near(T, grasp.opening, c)) is not None:
+                    return (
+                        n,
+                        f"the hand would come within {1000 * d:.0f} mm of the target (keeps {1000 * c:.0f})",
+                    )
         if use_ik and self.ik is not None:
             for n, T in [("pre-grasp", pre), *poses]:
                 if (r := self.ik(T)) is not None:
@@ -399,6 +436,7 @@ class PandaPlanner:
         first: int = 0,
         table_z: float = 0.0,
         speed_limits: Callable[[int], dict[str, float]] | None = None,
+        hand_clearance: Callable[[int], dict[str, float]] | None = None,
     ) -> MotionResult:
         """Plan start → grasp → key poses. ``key_poses(variant)`` returns the object-level motions
         [(name, M)], turned into end-effector poses M · T_world_ee(grasp). ``validator(trajectory, grasp)``
@@ -408,7 +446,8 @@ class PandaPlanner:
         are planned within ``timeout``. ``first``: the index in that order to start at (the feasibility
         check's reachable pair; the pairs before it failed its screen). ``speed_limits(variant)``: segment
         name → the hand's top speed (m/s) for the key poses that need a slow motion (see :func:`slowed`),
-        applied before the ``validator`` sees the trajectory."""
+        applied before the ``validator`` sees the trajectory. ``hand_clearance(variant)``: key-pose name → how
+        far (m) the hand and open fingers keep from the target there (screened, :class:`HandClearance`)."""
         cfg = self.cfg
         q = start_configuration(start_q)
         if not grasps:
@@ -423,7 +462,8 @@ class PandaPlanner:
         tool_pts = np.asarray(tool.vertices, dtype=np.float64)
         ik = IKScreen(self.world(None, target, obstacles, point_cloud, table, table_z), q, seed=cfg.seed)
         clear = ToolClearance(tool, target, obstacles, point_cloud)
-        screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear)
+        hand = None if hand_clearance is None else (HandClearance(target), hand_clearance)
+        screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear, hand)
         # The margins to try, largest first, grown once for every pair (see :meth:`_planned`).
         carried = [grown(tool, m) for m in (cfg.tool_margin, cfg.tool_margin / 4) if m > 0]
         approach = grown(tool, cfg.approach_margin) if cfg.approach_margin > 0 else None

@@ -111,6 +111,14 @@ def grasp_demotion(task: str, tool_fn: RegionGeometry, s: KeyPoseSettings) -> Ca
     return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
 
 
+def hand_clearances(plan) -> dict[str, float]:
+    """Key-pose name → how far (m) the hand keeps from the target there, for the key poses of ``plan`` (a
+    ``KeyPosePlan``) that ask (``constraint["hand_clearance"]``)."""
+    return {
+        k.name: float(k.constraint["hand_clearance"]) for k in plan.poses if "hand_clearance" in k.constraint
+    }
+
+
 def plan_tool_use(
     task: str,
     tool: trimesh.Trimesh,
@@ -209,6 +217,7 @@ def plan_tool_use(
         speed_limits=lambda v: {
             k.name: float(k.constraint["max_speed"]) for k in plan_for(v).poses if "max_speed" in k.constraint
         },
+        hand_clearance=lambda v: hand_clearances(plan_for(v)),
     )
     timings["motion"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0

@@ -391,3 +391,41 @@ def test_an_approach_margin_the_pre_grasp_cannot_keep_is_dropped():
     moves = [("pre-pound", translation([0.0, -0.1, 0.2])), ("pound", translation([0.0, -0.1, 0.18]))]
     cfg = MotionSettings(approach_margin=0.3, variants=1, max_attempts=3, timeout=20.0)
     assert PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves).success
+
+
+def test_the_hand_clearance_measures_the_gap_between_the_fingertips_and_the_target():
+    """A box 1 cm beyond the open fingertips (the hand pointing down +z of its frame, world = hand frame):
+    about 1 cm by the gripper's fill points against the box's surface samples; a clearance under the gap
+    passes (None)."""
+    from services.planner.grasps import GripperModel
+    from services.planner.motion import HandClearance
+
+    g = GripperModel()
+    tip = max(
+        float((g.fill_points(m) @ T[:3, :3].T + T[:3, 3])[:, 2].max()) for m, T in g.parts(np.eye(4), 0.03)
+    )
+    box = trimesh.creation.box((0.2, 0.2, 0.05))
+    box.apply_translation([0.0, 0.0, tip + 0.01 + 0.025])
+    near = HandClearance(box, n=20000)
+    d = near(np.eye(4), 0.03, 0.015)
+    assert d is not None and 0.007 < d < 0.0105
+    assert near(np.eye(4), 0.03, 0.006) is None
+    assert near(translation([0.0, 0.0, 0.009]), 0.03, 0.015) < 0.003  # 1 mm left
+
+
+def test_a_pen_lifting_a_mug_on_its_barrel_is_held_clear_of_the_mug():
+    """The pen's barrel is its grasp and its function part: either end may go in. The plan's hand and
+    open fingers keep ``lift_hand_clearance`` from the mug at the post-insert pose, where a grasp near
+    the inserted end would put a finger on the handle."""
+    from services.planner.config import KeyPoseSettings
+    from services.planner.motion import HandClearance
+
+    pm, pen = _placed("pen", (0.42, 0.25), 0.4)
+    mm, mug = _placed("mug", (0.55, -0.12), 0.5)
+    barrel = _region(pm, pen, "barrel")
+    out = plan_tool_use("lift", pen, mug, barrel, barrel, _region(mm, mug, "handle"))
+    assert out.success, out.failure
+    post = dict(out.ee_poses)["post-insert"]
+    c = KeyPoseSettings().lift_hand_clearance
+    assert c > 0.01 and HandClearance(mug)(post, out.grasp.opening, c) is None
+    assert _recheck(PandaModel(), out, pen, mug).collision_free

@@ -172,7 +172,7 @@ def lift(
         "lift",
         [
             KeyPose("pre-insert", pre, {**con, "offset": s.insert_offset}),
-            KeyPose("post-insert", post, {**con, "moved": dist}),
+            KeyPose("post-insert", post, {**con, "moved": dist, "hand_clearance": s.lift_hand_clearance}),
             KeyPose("post-lift", up, {**con, "lifted": s.lift_height}),
         ],
         variant,

@@ -292,8 +292,8 @@ class PairScreen:
     planned: the tool above the table at every key pose (:func:`tool_under_table`), every hand pose
     within reach (:func:`reach_problem`), with a ``clearance`` the carried tool clear of the scene at every
     key pose (:class:`ToolClearance`), with ``hand`` (a :class:`HandClearance` and ``variant`` → {key-pose
-    name: clearance, m}) the hand that far from the target at those key poses and, with an ``ik`` screen, a collision-free IK solution for the
-    pre-grasp, the grasp and each key pose (:class:`IKScreen`). ``key_poses(variant)`` → [(name, M)]
+    name: clearance, m}) the hand that far from the target at those key poses and, with an ``ik`` screen,
+    a collision-free IK solution for the pre-grasp, the grasp and each key pose (:class:`IKScreen`). ``key_poses(variant)`` → [(name, M)]
     object-level motions, computed once per variant; a variant whose motions repeat an earlier one's is
     reported as such (``motions`` → None) so it is not tried twice."""
 

@@ -36,11 +36,13 @@ class KeyPoseSettings(BaseSettings):
     insert_distance: float = Field(0.10, gt=0, description="post-insert motion along the insertion vector")
     lift_height: float = Field(0.10, gt=0, description="post-lift motion along +z")
     lift_hand_clearance: float = Field(
-        0.015,
+        0.01,
         ge=0,
-        description="at the post-insert pose the hand and open fingers keep this far (m) from the target: "
-        "a lift fails when a finger touches it, and a reconstructed handle is a few mm off the real one (a "
-        "pen grasped 5 cm from its inserted end touched the mug with a finger: lift scene 42)",
+        description="when the tool is held by the part that goes in (a pen's barrel, a stick), the hand and "
+        "the fingers closed on it keep this far (m) from the target at the post-insert pose: a lift fails "
+        "when a finger touches the target, and a reconstructed handle is a few mm off the real one (a pen "
+        "held 5 cm from its inserted end touched a kettle's handle with a finger: lift scene 42; 1.5 cm left "
+        "a chopstick only a grasp at its thin end, where one finger pushed it away: lift scene 19)",
     )
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")

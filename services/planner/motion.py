@@ -251,8 +251,8 @@ class ToolClearance:
 
 
 class HandClearance:
-    """Whether the hand and open fingers at a key pose keep a distance from the target (a lift's fingers
-    must not touch what they lift): the gripper's fill points (:meth:`GripperModel.fill_points`) against
+    """Whether the hand and fingers at a key pose keep a distance from the target (a lift's fingers must
+    not touch what they lift): the gripper's fill points (:meth:`GripperModel.fill_points`) against
     area-uniform samples of the target's surface (``n``, about 3 mm apart on a mug)."""
 
     def __init__(self, target: trimesh.Trimesh, n: int = 6000) -> None:
@@ -353,7 +353,7 @@ class PairScreen:
             near, clearances = self.hand
             for n, T in poses:
                 c = clearances(variant).get(n, 0.0)
-                if c > 0 and (d := near(T, grasp.opening, c)) is not None:
+                if c > 0 and (d := near(T, grasp.width / 2, c)) is not None:  # the fingers closed on it
                     return (
                         n,
                         f"the hand would come within {1000 * d:.0f} mm of the target (keeps {1000 * c:.0f})",
@@ -447,7 +447,7 @@ class PandaPlanner:
         check's reachable pair; the pairs before it failed its screen). ``speed_limits(variant)``: segment
         name → the hand's top speed (m/s) for the key poses that need a slow motion (see :func:`slowed`),
         applied before the ``validator`` sees the trajectory. ``hand_clearance(variant)``: key-pose name → how
-        far (m) the hand and open fingers keep from the target there (screened, :class:`HandClearance`)."""
+        far (m) the hand and the fingers (closed on the tool) keep from the target there (screened, :class:`HandClearance`)."""
         cfg = self.cfg
         q = start_configuration(start_q)
         if not grasps:

@@ -415,8 +415,8 @@ def test_the_hand_clearance_measures_the_gap_between_the_fingertips_and_the_targ
 
 def test_a_pen_lifting_a_mug_on_its_barrel_is_held_clear_of_the_mug():
     """The pen's barrel is its grasp and its function part: either end may go in. The plan's hand and
-    open fingers keep ``lift_hand_clearance`` from the mug at the post-insert pose, where a grasp near
-    the inserted end would put a finger on the handle."""
+    fingers (closed on the barrel) keep ``lift_hand_clearance`` from the mug at the post-insert pose,
+    where a grasp near the inserted end would put a finger on the handle (5-7 mm from it without)."""
     from services.planner.config import KeyPoseSettings
     from services.planner.motion import HandClearance
 
@@ -427,5 +427,5 @@ def test_a_pen_lifting_a_mug_on_its_barrel_is_held_clear_of_the_mug():
     assert out.success, out.failure
     post = dict(out.ee_poses)["post-insert"]
     c = KeyPoseSettings().lift_hand_clearance
-    assert c > 0.01 and HandClearance(mug)(post, out.grasp.opening, c) is None
+    assert c >= 0.01 and HandClearance(mug)(post, out.grasp.width / 2, c) is None  # fingers closed on it
     assert _recheck(PandaModel(), out, pen, mug).collision_free

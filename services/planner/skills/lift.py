@@ -143,6 +143,22 @@ def socket_vector(
     return c, s * sign(variant, 3)
 
 
+# A function region this share of whose points lie within SHARED_GAP (m) of the grasp region is the grasp
+# region (a tool held by the part it acts with).
+SHARED_SHARE, SHARED_GAP = 0.8, 0.005
+
+
+def held_by_function(tool_fn: RegionGeometry, grasp: RegionGeometry) -> bool:
+    """Whether the tool is held by the part that goes into the socket: at least ``SHARED_SHARE`` of the
+    function region's points within ``SHARED_GAP`` of the grasp region's."""
+    from scipy.spatial import cKDTree
+
+    if tool_fn is grasp:
+        return True
+    d, _ = cKDTree(grasp.points).query(tool_fn.points, distance_upper_bound=SHARED_GAP)
+    return bool(np.mean(np.isfinite(d)) >= SHARED_SHARE)
+
+
 def lift(
     tool_fn: RegionGeometry,
     grasp: RegionGeometry,
@@ -153,7 +169,8 @@ def lift(
 ) -> KeyPosePlan:
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
     post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
-    table); post-lift: ``lift_height`` up. A socket region in separate pieces (a pot's two handles) is
+    table), the hand ``lift_hand_clearance`` from the target there when the tool is held by the part that
+    goes in (:func:`held_by_function`); post-lift: ``lift_height`` up. A socket region in separate pieces (a pot's two handles) is
     entered at one piece, the one nearest to the robot first; the variant enumerates them. ``target_mesh``:
     the whole target (world frame), for :func:`socket_vector`."""
     target_fn, variant = pick(target_fn.pieces(), variant)
@@ -168,11 +185,13 @@ def lift(
     post = shift(pre, dist * sv)
     up = shift(post, s.lift_height * UP)
     con = {"insertion_vector": (R @ u).tolist(), "socket_vector": sv.tolist()}
+    # Held by the part that goes in (a pen's barrel, a stick), the fingers may end up at the socket.
+    keep = {"hand_clearance": s.lift_hand_clearance} if held_by_function(tool_fn, grasp) else {}
     return KeyPosePlan(
         "lift",
         [
             KeyPose("pre-insert", pre, {**con, "offset": s.insert_offset}),
-            KeyPose("post-insert", post, {**con, "moved": dist, "hand_clearance": s.lift_hand_clearance}),
+            KeyPose("post-insert", post, {**con, "moved": dist, **keep}),
             KeyPose("post-lift", up, {**con, "lifted": s.lift_height}),
         ],
         variant,

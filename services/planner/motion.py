@@ -256,17 +256,20 @@ class HandClearance:
     area-uniform samples of the target's surface (``n``, about 3 mm apart on a mug)."""
 
     def __init__(self, target: trimesh.Trimesh, n: int = 6000) -> None:
-        from scipy.spatial import cKDTree
-
-        from services.common.geometry import sample_surface
-        from services.planner.grasps import GripperModel
-
-        pts, _ = sample_surface(np.asarray(target.vertices), np.asarray(target.faces), n, seed=0)
-        self.tree, self.gripper = cKDTree(pts), GripperModel()
+        self.target, self.n = target, n
+        self.tree = self.gripper = None  # built at the first query: most tasks never ask
 
     def __call__(self, T_world_ee: np.ndarray, opening: float, clearance: float) -> float | None:
         """The nearest target point's distance (m) to the hand at ``T_world_ee`` with fingers at ``opening``
-        when it is under ``clearance``, else None."""
+        (per finger, m) when it is under ``clearance``, else None."""
+        if self.tree is None:
+            from scipy.spatial import cKDTree
+
+            from services.common.geometry import sample_surface
+            from services.planner.grasps import GripperModel
+
+            V, F = np.asarray(self.target.vertices), np.asarray(self.target.faces)
+            self.tree, self.gripper = cKDTree(sample_surface(V, F, self.n, seed=0)[0]), GripperModel()
         near = np.inf
         for m, T in self.gripper.parts(T_world_ee, opening):
             d, _ = self.tree.query(

@@ -17,6 +17,7 @@ from services.planner.config import KeyPoseSettings, MotionSettings
 from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler, GripperModel
 from services.planner.motion import MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
+from services.planner.skills.base import KeyPosePlan
 from services.planner.skills.pour import opening_cover
 
 
@@ -111,7 +112,7 @@ def grasp_demotion(task: str, tool_fn: RegionGeometry, s: KeyPoseSettings) -> Ca
     return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
 
 
-def hand_clearances(plan) -> dict[str, float]:
+def hand_clearances(plan: KeyPosePlan) -> dict[str, float]:
     """Key-pose name → how far (m) the hand keeps from the target there, for the key poses of ``plan`` (a
     ``KeyPosePlan``) that ask (``constraint["hand_clearance"]``)."""
     return {

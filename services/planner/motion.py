@@ -650,7 +650,7 @@ class PandaPlanner:
 
         start = cur.copy()
         err = "no try"
-        for _ in range(cfg.approach_tries if approach is not None else 1):
+        for _ in range(max(1, cfg.approach_tries) if approach is not None else 1):
             err = go("pre-grasp", pre)
             if err is None and approach is not None and grazes(pieces[-1][1]):
                 pieces.pop()

@@ -170,9 +170,9 @@ def lift(
     """Pre-insert: insertion vector along the socket vector, tip ``insert_offset`` before the socket centre;
     post-insert: ``insert_distance`` along it (from above: no deeper than ``table_clearance`` over the
     table), the hand ``lift_hand_clearance`` from the target there when the tool is held by the part that
-    goes in (:func:`held_by_function`); post-lift: ``lift_height`` up. A socket region in separate pieces (a pot's two handles) is
-    entered at one piece, the one nearest to the robot first; the variant enumerates them. ``target_mesh``:
-    the whole target (world frame), for :func:`socket_vector`."""
+    goes in (:func:`held_by_function`); post-lift: ``lift_height`` up. A socket region in separate pieces
+    (a pot's two handles) is entered at one piece, the one nearest to the robot first; the variant
+    enumerates them. ``target_mesh``: the whole target (world frame), for :func:`socket_vector`."""
     target_fn, variant = pick(target_fn.pieces(), variant)
     tip, u = insertion_vector(tool_fn, grasp, variant)
     c, sv = socket_vector(target_fn, variant, target_mesh)
@@ -186,7 +186,10 @@ def lift(
     up = shift(post, s.lift_height * UP)
     con = {"insertion_vector": (R @ u).tolist(), "socket_vector": sv.tolist()}
     # Held by the part that goes in (a pen's barrel, a stick), the fingers may end up at the socket.
-    keep = {"hand_clearance": s.lift_hand_clearance} if held_by_function(tool_fn, grasp) else {}
+    held = tool_fn.memo(
+        ("held_by", id(grasp)), lambda: held_by_function(tool_fn, grasp)
+    )  # once, not per variant
+    keep = {"hand_clearance": s.lift_hand_clearance} if held else {}
     return KeyPosePlan(
         "lift",
         [

@@ -53,6 +53,17 @@ CASES = {
 }
 
 
+def _pound_scene():
+    """The pound case's hammer and peg (world meshes) and the hammer's ranked grasps on its handle."""
+    from services.planner.grasps import AntipodalSampler
+
+    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
+    tm_, tool = _placed(tc, tat, tyaw)
+    _, target = _placed(gc, gat)
+    g = _region(tm_, tool, gp)
+    return tool, target, AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+
+
 @pytest.mark.parametrize("task", sorted(CASES))
 def test_trajectory_is_collision_free_starts_at_start_and_reaches_the_key_poses(task):
     (tc, gp, fp, tat, tyaw), (gc, tp, gat) = CASES[task]
@@ -266,14 +277,9 @@ def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
     """The pre-pose holds the hammer 6 mm over a box: carried with a 4 mm margin, the path keeps 4 mm from
     the box; with a 1 cm margin the pre-pose is planned to with the second rung, a quarter of it (2.5 mm),
     and the path keeps that; with 3 cm (second rung 7.5 mm) with the tool as it is (no plan otherwise)."""
-    from services.planner.grasps import AntipodalSampler
     from services.planner.motion import PandaPlanner
 
-    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
-    tm_, tool = _placed(tc, tat, tyaw)
-    _, target = _placed(gc, gat)
-    g = _region(tm_, tool, gp)
-    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    tool, target, grasps = _pound_scene()
     up = translation([0.0, -0.25, 0.2])  # 25 cm to the right, 20 cm up
     (x0, y0, z0), (x1, y1, _) = tool.bounds
     box = trimesh.creation.box((x1 - x0, y1 - y0, 0.05))
@@ -303,14 +309,9 @@ def test_the_tool_margin_holds_on_the_way_to_the_pre_pose():
 def test_a_path_the_re_check_rejects_is_planned_again_for_the_same_pair():
     """The validator rejects the first path: the same (grasp, variant) pair is planned again with another
     seed and that path returned; with no replans allowed the pair fails with the re-check's reason."""
-    from services.planner.grasps import AntipodalSampler
     from services.planner.motion import PandaPlanner
 
-    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
-    tm_, tool = _placed(tc, tat, tyaw)
-    _, target = _placed(gc, gat)
-    g = _region(tm_, tool, gp)
-    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    tool, target, grasps = _pound_scene()
     moves = [("pre-pound", translation([0.0, -0.25, 0.2])), ("pound", translation([0.0, -0.25, 0.18]))]
     seen: list[np.ndarray] = []
 
@@ -380,14 +381,9 @@ def test_the_arm_keeps_the_approach_margin_from_the_tool_on_the_way_to_the_pre_g
 
 def test_an_approach_margin_the_pre_grasp_cannot_keep_is_dropped():
     """30 cm: the hand at the pre-grasp is 8 cm from the hammer; planned with the hammer as it is."""
-    from services.planner.grasps import AntipodalSampler
     from services.planner.motion import PandaPlanner
 
-    (tc, gp, _fp, tat, tyaw), (gc, _tp, gat) = CASES["pound"]
-    tm_, tool = _placed(tc, tat, tyaw)
-    _, target = _placed(gc, gat)
-    g = _region(tm_, tool, gp)
-    grasps = AntipodalSampler().sample(tool, g.points, g.normals, [target], table_height=0.0)
+    tool, target, grasps = _pound_scene()
     moves = [("pre-pound", translation([0.0, -0.1, 0.2])), ("pound", translation([0.0, -0.1, 0.18]))]
     cfg = MotionSettings(approach_margin=0.3, variants=1, max_attempts=3, timeout=20.0)
     assert PandaPlanner(cfg).plan(HOME, tool, target, grasps, lambda v: moves).success

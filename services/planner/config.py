@@ -44,6 +44,15 @@ class KeyPoseSettings(BaseSettings):
         "held 5 cm from its inserted end touched a kettle's handle with a finger: lift scene 42; 1.5 cm left "
         "a chopstick only a grasp at its thin end, where one finger pushed it away: lift scene 19)",
     )
+    lift_end_band: float = Field(
+        0.5,
+        ge=0,
+        le=1,
+        description="when the tool is held by the part that goes in, grasps on the middle this share of "
+        "that part's length are ranked after those nearer its ends: held mid-way, a 13 cm pen whose end goes "
+        "4 cm past a pot's handle has its fingers on the pot (lift scene 2012 of bench/planning.py: every "
+        "one of 20 central grasps failed the hand clearance)",
+    )
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")
     sweep_lead_deg: float = Field(
@@ -133,6 +142,14 @@ class KeyPoseSettings(BaseSettings):
         "a cup held by its sleeve and turned upside down over a small target puts the wrist on the target; "
         "turned 135° it empties all the same",
     )
+    pour_narrow_neck: float = Field(
+        0.72,
+        ge=0,
+        description="a vessel whose opening's radius is under this share of its body's (skills.pour.neck_ratio: "
+        "a bottle 0.52 on the scene kit's meshes, 0.61-0.63 reconstructed; a mug 0.80 and 0.93, a cup 1.2 and "
+        "1.3) has no reach-turn variants: turned 135° a bottle kept 8 of 20 spheres in its shoulder (pour "
+        "scene 13 of the physics benchmark)",
+    )
     pour_max_cover: float = Field(
         0.1,
         ge=0,
@@ -168,6 +185,9 @@ class GraspSettings:
     # A grasp whose hand or fingers come this close to an observed point of another object is ranked last:
     # the motion planner sees those points as 1 cm voxels (up to 1.7 cm from the point).
     cloud_clearance: float = 0.015
+    # A grasp contact this far (m) from every observed point of the tool lies on surface the reconstruction
+    # guessed; such grasps are ranked after those with both contacts seen (when the sampler is given them).
+    unseen_contact: float = 0.015
 
 
 RECONSTRUCTED_GRASPS = GraspSettings(wide_clearance=0.012)

@@ -101,9 +101,11 @@ def check_feasibility(
     settings: FeasibilitySettings | None = None,
     key_settings: KeyPoseSettings | None = None,
     sampler: GraspSampler | None = None,
+    seen: np.ndarray | None = None,
 ) -> Verdict:
     """The three checks of the module docstring on world-frame meshes and regions. ``names``: ``tool``,
-    ``grasp_part``, ``function_part`` (for the sentences). ``start_q``: the arm's start (7 or 9 joint
+    ``grasp_part``, ``function_part`` (for the sentences). ``seen`` (K, 3): the tool's observed points
+    (world frame), for the sampler's ranking. ``start_q``: the arm's start (7 or 9 joint
     positions, rad); ``table_z``: the table top's height in the base frame (m)."""
     from services.planner.motion import (
         TABLE,
@@ -136,7 +138,8 @@ def check_feasibility(
             [target],
             table_height=table_z,
             cloud=point_cloud,
-            demote=grasp_demotion(task, tool_fn, ks),
+            demote=grasp_demotion(task, tool_fn, ks, grasp_region),
+            seen=seen,
         )
     except InvalidInputError:
         checks["grasp"] = {"grasps": 0, "antipodal_pairs": 0}

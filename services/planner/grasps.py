@@ -94,8 +94,9 @@ def grasps_from_arrays(a: dict[str, np.ndarray]) -> list[Grasp]:
 
 class GraspSampler(Protocol):
     """``sample(tool_mesh (world), grasp_points (N, 3), grasp_normals (N, 3), obstacles, table_height,
-    cloud, demote) → ranked grasps``; ``cloud`` (M, 3): observed points of the other objects (world), or
-    None; ``demote``: grasps the task would rather not use (ranked after the others), or None."""
+    cloud, demote, seen) → ranked grasps``; ``cloud`` (M, 3): observed points of the other objects (world),
+    or None; ``demote``: grasps the task would rather not use (ranked after the others), or None; ``seen``
+    (K, 3): the tool's own observed points (world), or None."""
 
     def sample(
         self,
@@ -106,6 +107,7 @@ class GraspSampler(Protocol):
         table_height: float | None = 0.0,
         cloud: np.ndarray | None = None,
         demote: Callable[[Grasp], bool] | None = None,
+        seen: np.ndarray | None = None,
     ) -> list[Grasp]: ...
 
 
@@ -205,8 +207,12 @@ class AntipodalSampler:
         table_height: float | None = 0.0,
         cloud: np.ndarray | None = None,
         demote: Callable[[Grasp], bool] | None = None,
+        seen: np.ndarray | None = None,
     ) -> list[Grasp]:
-        """Ranked grasps (best first, at most ``max_candidates``). ``cloud`` (M, 3), world frame: observed
+        """Ranked grasps (best first, at most ``max_candidates``). ``seen`` (K, 3), world frame: the tool's
+        own observed points; a grasp with a contact further than ``unseen_contact`` from all of them
+        closes on surface the reconstruction guessed (a bottle's hidden back, 2 cm short of the real one:
+        the far finger came down on it) and is ranked after those whose contacts were both seen. ``cloud`` (M, 3), world frame: observed
         points of the other objects, which the motion planner sees as occupied voxels; a grasp whose hand
         or fingers come within ``cloud_clearance`` of one of them is ranked after every grasp clear of
         them (kept: the planner's voxels, not this test, have the last word). ``demote``: a grasp it
@@ -279,6 +285,9 @@ class AntipodalSampler:
         if not grasps:
             grasps = self._collect(candidates, order, manager, table_height, centre, scale, True)
         grasps.sort(key=lambda g: -g.score)
+        if seen is not None and len(seen):
+            guessed = self._unseen(np.asarray(seen, dtype=np.float64), grasps)
+            grasps = [grasps[i] for i in np.argsort(guessed, kind="stable")]  # both contacts seen first
         if cloud is not None and len(cloud):
             near = self._near_cloud(np.asarray(cloud, dtype=np.float64), grasps)
             grasps = [grasps[i] for i in np.argsort(near, kind="stable")]  # clear first, order kept
@@ -325,6 +334,18 @@ class AntipodalSampler:
                 if a1 < cos_f or a2 < cos_f:
                     continue
             candidates.append((p1[i], p1[i] + w * axis, w, min(a1, a2), fallback))
+
+    def _unseen(self, seen: np.ndarray, grasps: list[Grasp]) -> list[bool]:
+        """Per grasp: is one of its contacts further than ``unseen_contact`` from every observed point? The
+        distance is recorded as ``details['unseen']`` (m, the farther contact's)."""
+        seen = seen[np.isfinite(seen).all(axis=1)]
+        if not len(grasps) or not len(seen):
+            return [False] * len(grasps)
+        d, _ = cKDTree(seen).query(np.concatenate([g.contacts for g in grasps]))
+        far = d.reshape(len(grasps), 2).max(axis=1)
+        for g, f in zip(grasps, far, strict=True):
+            g.details["unseen"] = float(f)
+        return [bool(f > self.cfg.unseen_contact) for f in far]
 
     def _near_cloud(self, cloud: np.ndarray, grasps: list[Grasp]) -> list[bool]:
         """Per grasp: does a cloud point lie within ``cloud_clearance`` of the hand or the open fingers?"""

@@ -33,6 +33,7 @@ class _Inputs:
     cloud: np.ndarray
     names: dict
     robot: RobotState
+    seen: np.ndarray  # (K, 3) the tool's own observed points, world frame
 
     def geometry(self) -> tuple:
         """(task, tool, target, grasp region, tool function region, target function region): the leading
@@ -86,6 +87,8 @@ def _inputs(ctx, state: State) -> _Inputs | str:
     others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
     cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
     cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    seen = transform_points(T, obs.points[obs.masks[order.index(sel.tool)]]) if sel.tool in order else None
+    seen = np.zeros((0, 3)) if seen is None else seen[np.isfinite(seen).all(axis=1)]
     robot = state.request.get("robot")
     estimate = None
     if (robot or {}).get("table") == "estimate":
@@ -98,7 +101,7 @@ def _inputs(ctx, state: State) -> _Inputs | str:
     if isinstance(rs, str):
         return rs
     names = {"tool": sel.tool, "grasp_part": sel.grasp_part, "function_part": sel.function_part}
-    return _Inputs(task, world_mesh("tool"), world_mesh("target"), geo, cloud[::4], names, rs)
+    return _Inputs(task, world_mesh("tool"), world_mesh("target"), geo, cloud[::4], names, rs, seen[::2])
 
 
 def feasibility(ctx, state: State, item: str | None) -> dict:
@@ -118,6 +121,7 @@ def feasibility(ctx, state: State, item: str | None) -> dict:
         start_q=inp.robot.start_q,
         table_z=inp.robot.table_z,
         sampler=AntipodalSampler(RECONSTRUCTED_GRASPS),
+        seen=inp.seen,
     )
     stored = ctx.artifacts.put_arrays(**grasps_to_arrays(v.grasps)) if v.grasps else None
     return FeasibilityOut(
@@ -156,6 +160,7 @@ def plan(ctx, state: State, item: str | None) -> dict:
         sampler=AntipodalSampler(RECONSTRUCTED_GRASPS),  # the meshes are reconstructions: open wider
         start_q=inp.robot.start_q,
         table_z=inp.robot.table_z,
+        seen=inp.seen,
     )
     warnings = [] if out.success else [f"planning failed: {out.failure}"]
     return PlanOut(plan={**out.to_dict(), "robot": inp.robot.describe()}, warnings=warnings).dump()

@@ -18,6 +18,7 @@ from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler, Gripp
 from services.planner.motion import MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
 from services.planner.skills.base import KeyPosePlan
+from services.planner.skills.lift import central_grasp, held_by_function
 from services.planner.skills.pour import opening_cover
 
 
@@ -103,13 +104,20 @@ def hand_cover(grasp: Grasp, opening: RegionGeometry, s: KeyPoseSettings) -> flo
     return opening_cover(_hand_points() @ T[:3, :3].T + T[:3, 3], opening, s.pour_cover_height)
 
 
-def grasp_demotion(task: str, tool_fn: RegionGeometry, s: KeyPoseSettings) -> Callable[[Grasp], bool] | None:
+def grasp_demotion(
+    task: str, tool_fn: RegionGeometry, s: KeyPoseSettings, grasp_region: RegionGeometry | None = None
+) -> Callable[[Grasp], bool] | None:
     """What a task would rather not grasp (the sampler's ``demote``), or None. Pour: a hand over more
     than ``pour_max_cover`` of the vessel's opening (the function region; :func:`hand_cover`) — the tipped
-    content pours onto it."""
-    if task != "pour":
-        return None
-    return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
+    content pours onto it. Lift with a tool held by the part that goes in (``grasp_region`` given and
+    :func:`~services.planner.skills.lift.held_by_function`: a pen's barrel, a stick): a grasp on the middle
+    ``lift_end_band`` of that part's length — the inserted end goes ``insert_distance`` past the socket, and
+    a hand held mid-way reaches the target (:func:`~services.planner.skills.lift.central_grasp`)."""
+    if task == "pour":
+        return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
+    if task == "lift" and grasp_region is not None and held_by_function(tool_fn, grasp_region):
+        return lambda g: central_grasp(g.tcp, tool_fn, s.lift_end_band)
+    return None
 
 
 def hand_clearances(plan: KeyPosePlan) -> dict[str, float]:
@@ -138,11 +146,13 @@ def plan_tool_use(
     point_cloud: np.ndarray | None = None,
     first_attempt: int = 0,
     grasps: list[Grasp] | None = None,
+    seen: np.ndarray | None = None,
 ) -> PlanOutput:
     """World frame throughout (z up, robot base at the origin). Meshes are the registered tool and target.
     ``first_attempt``: the (grasp, key-pose variant) pair to try first (see ``PandaPlanner.plan``);
     ``grasps``: ranked grasps already sampled on these inputs (the feasibility check's), else sampled here.
-    ``start_q``: the arm's start (7 or 9 joint positions, rad); ``table_z``: the table top's height (m)."""
+    ``start_q``: the arm's start (7 or 9 joint positions, rad); ``table_z``: the table top's height (m);
+    ``seen`` (K, 3): the tool's observed points (world frame), for the sampler's ranking."""
     s = (settings or KeyPoseSettings()).model_copy(update={"table_z": table_z})
     obstacles = obstacles or []
     tool_pts = surface_points(tool)
@@ -168,7 +178,8 @@ def plan_tool_use(
             [target, *obstacles],
             table_height=table_z,
             cloud=point_cloud,
-            demote=grasp_demotion(task, tool_fn, s),
+            demote=grasp_demotion(task, tool_fn, s, grasp_region),
+            seen=seen,
         )
     t2 = time.perf_counter()
     timings = {"key_poses": t1 - t0, "grasps": t2 - t1}

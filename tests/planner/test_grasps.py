@@ -194,3 +194,26 @@ def test_a_pour_grasp_leaves_the_mugs_mouth_clear():
     covers = [cover(g) > S.pour_max_cover for g in ranked]
     assert not covers[0] and covers == sorted(covers)  # clear grasps first, then the rest
     assert grasp_demotion("cut", rim, S) is None
+
+
+def test_grasps_whose_contacts_were_both_seen_come_before_those_on_guessed_surface():
+    """A bottle seen from -x: its +x half is what a reconstruction guesses. A grasp closing along x puts a
+    finger on that half (2-5 cm from every seen point); ranked with ``seen``, the grasps closing across
+    the silhouette (both contacts seen) come first, and every grasp records how far its contacts are."""
+    m, tm = _placed("bottle", 1)
+    pts, nrm = _part_points(m, tm, "label")
+    surf = trimesh.sample.sample_surface(tm, 6000, seed=1)[0]
+    seen = surf[surf[:, 0] < 0.5 + 0.002]  # the half facing the camera at -x
+    plain = AntipodalSampler().sample(tm, pts, nrm, obstacles=[])
+    ranked = AntipodalSampler().sample(tm, pts, nrm, obstacles=[], seen=seen)
+    cut = AntipodalSampler().cfg.unseen_contact
+
+    def along_x(g):
+        d = g.contacts[1] - g.contacts[0]
+        return abs(d[0]) / np.linalg.norm(d)
+
+    assert any(along_x(g) > 0.7 for g in plain[:5])  # unranked, some close along the view
+    both = [g for g in ranked if g.details["unseen"] <= cut]
+    assert both and ranked[: len(both)] == both  # the seen grasps first, in score order among themselves
+    assert all(along_x(g) < 0.5 for g in both)
+    assert all(g.details["unseen"] > cut for g in ranked[len(both) :])

@@ -703,3 +703,35 @@ def test_pour_variants_try_the_reach_turn_and_a_lower_stream_over_a_small_target
         pt, k = np.array(plan.vectors["pour_point"]), plan.poses[0]
         h = (k.M[:3, :3] @ pt + k.M[:3, 3])[2] - float(small[:, 2].max())
         assert abs(h - (want if want is not None else S.pour_height_radii * r)) < MM
+
+
+def _surface(category, at, n=4000):
+    from services.common.geometry import sample_surface
+    from services.simulator.objects import build_object
+
+    m = build_object(category, 0)
+    return sample_surface(m.vertices + [at[0], at[1], 0.0], m.faces, n, seed=0)[0]
+
+
+def test_a_bottle_has_only_the_full_turn_and_a_cup_the_reach_turn_as_well(region):
+    """A bottle's neck is half as wide as its body (neck_ratio 0.5, under pour_narrow_neck): turned
+    pour_reach_turn_deg (135°) it keeps its content in the shoulder, so every variant turns it upside
+    down; a cup (ratio 1.2) and a mug (0.8, its handle off the axis) keep the reach-turn variants."""
+    from services.planner.skills.pour import neck_ratio, pour_direction, pour_region
+
+    target = region("bowl", "rim", at=(0.6, -0.1))
+
+    def post_turn(cat, fn, gp, v):
+        tool, grasp = region(cat, fn, at=(0.4, 0.3)), region(cat, gp, at=(0.4, 0.3))
+        pts = _surface(cat, (0.4, 0.3))
+        k = key_poses("pour", grasp, tool, target, S, variant=v, tool_points=pts).poses[1]
+        spout = pour_region(tool, grasp, S.pour_tip_fraction)
+        ratio = neck_ratio(spout, pour_direction(spout, grasp, tool, pts), pts)
+        return float(np.degrees(np.arccos(np.clip((k.M[:3, :3] @ [0, 0, 1])[2], -1, 1)))), ratio
+
+    for v in (0, 8, 13):
+        turn, ratio = post_turn("bottle", "neck", "label", v)
+        assert turn > 175 and ratio < S.pour_narrow_neck - 0.1
+    turn, ratio = post_turn("cup", "rim", "sleeve", 8)
+    assert abs(turn - S.pour_reach_turn_deg) < DEG and ratio > S.pour_narrow_neck + 0.3
+    assert post_turn("mug", "rim", "handle", 0)[1] > S.pour_narrow_neck

@@ -425,3 +425,50 @@ def test_a_pen_lifting_a_mug_on_its_barrel_is_held_clear_of_the_mug():
     c = KeyPoseSettings().lift_hand_clearance
     assert c >= 0.01 and HandClearance(mug)(post, out.grasp.width / 2, c) is None  # fingers closed on it
     assert _recheck(PandaModel(), out, pen, mug).collision_free
+
+
+def test_a_pen_lifting_a_pot_by_its_side_handle_is_held_near_its_far_end():
+    """A pot's side handle hugs its wall: with the pen's end 4 cm past the handle, a grasp on the middle
+    half of the barrel puts a finger on the pot (every such pair fails the hand clearance), so those
+    grasps are ranked last and the plan holds the pen nearer the end that stays out."""
+    from services.planner.config import KeyPoseSettings
+    from services.planner.motion import HandClearance
+    from services.planner.skills.lift import central_grasp
+
+    pm, pen = _placed("pen", (0.32, 0.14), 0.785)
+    tm, pot = _placed("pot", (0.47, 0.31))
+    barrel = _region(pm, pen, "barrel")
+    out = plan_tool_use("lift", pen, pot, barrel, barrel, _region(tm, pot, "handle"))
+    assert out.success, out.failure
+    assert not central_grasp(out.grasp.tcp, barrel, KeyPoseSettings().lift_end_band)
+    post = dict(out.ee_poses)["post-insert"]
+    assert HandClearance(pot)(post, out.grasp.width / 2, KeyPoseSettings().lift_hand_clearance) is None
+    assert _recheck(PandaModel(), out, pen, pot).collision_free
+
+
+def test_only_a_tool_held_by_the_part_that_goes_in_is_held_off_its_middle():
+    """The lift demotion ranks a pen's central barrel grasps last; a hook held by its handle and a pour
+    keep their own rules (none, and the hand over the opening)."""
+    from services.planner.config import KeyPoseSettings
+    from services.planner.grasps import Grasp
+    from services.planner.tool_use import grasp_demotion
+
+    pm, pen = _placed("pen", (0.4, 0.1))
+    barrel = _region(pm, pen, "barrel")
+    demote = grasp_demotion("lift", barrel, KeyPoseSettings(), barrel)
+    obb = barrel.obb
+    along = obb.rotation[:, 0] * obb.extents[0] / 2
+
+    def at(p):
+        T = np.eye(4)
+        T[:3, 3] = p - [0.0, 0.0, 0.105]
+        return Grasp(T, 0.01, np.stack([p, p]), 1.0)
+
+    assert demote(at(obb.center)) and demote(at(obb.center + 0.45 * along))
+    assert not demote(at(obb.center + 0.55 * along)) and not demote(at(obb.center - 0.9 * along))
+    hm, hook = _placed("hook", (0.4, 0.1))
+    assert (
+        grasp_demotion("lift", _region(hm, hook, "tip"), KeyPoseSettings(), _region(hm, hook, "shaft"))
+        is None
+    )
+    assert grasp_demotion("cut", barrel, KeyPoseSettings(), barrel) is None

@@ -159,6 +159,14 @@ def held_by_function(tool_fn: RegionGeometry, grasp: RegionGeometry) -> bool:
     return bool(np.mean(np.isfinite(d)) >= SHARED_SHARE)
 
 
+def central_grasp(point: np.ndarray, tool_fn: RegionGeometry, band: float) -> bool:
+    """Whether ``point`` (3,), world frame (a grasp's contact centre), lies on the middle ``band`` (0–1) of
+    the function region's length: within ``band`` × half its longest box edge of the box centre, along it."""
+    obb = tool_fn.obb
+    along = abs(float((np.asarray(point, dtype=np.float64) - obb.center) @ obb.rotation[:, 0]))
+    return along < band * float(obb.extents[0]) / 2
+
+
 def lift(
     tool_fn: RegionGeometry,
     grasp: RegionGeometry,

@@ -65,6 +65,23 @@ def pour_direction(
     return d / np.linalg.norm(d)
 
 
+def neck_ratio(spout: RegionGeometry, direction: np.ndarray, tool_points: np.ndarray) -> float:
+    """How narrow the vessel's opening is: the spout's radius about the pour axis (the line through its
+    centroid along the unit ``direction``; 98th percentile of its points' distances) over the whole tool's
+    (median distance of ``tool_points`` (N, 3), world frame, m / m). On the scene kit's ground truth a
+    bottle measures 0.51-0.52, a mug 0.80 (its handle is off the axis), a cup 1.2, pans, ladles and scoops
+    over 1.5 (their axes run sideways)."""
+    d = np.asarray(direction, dtype=np.float64)
+    c = spout.centroid
+
+    def radial(P: np.ndarray) -> np.ndarray:
+        Q = np.asarray(P, dtype=np.float64) - c
+        return np.linalg.norm(Q - np.outer(Q @ d, d), axis=1)
+
+    body = float(np.median(radial(tool_points)))
+    return float(np.percentile(radial(spout.points), 98)) / body if body > 1e-9 else 1.0
+
+
 def pour(
     tool_fn: RegionGeometry,
     grasp: RegionGeometry,
@@ -79,7 +96,8 @@ def pour(
     ``pour_lateral`` × radius from its centre (on the side towards the tool), pour direction tilted
     ``pre_pour_tilt_deg`` below horizontal towards the rim centre, the vessel's opening (world up as it stood)
     turned at most ``pre_pour_max_turn_deg``; post-pour: same point, tilted ``post_pour_tilt_deg``, the
-    opening's turn kept within [``pour_empty_tilt_deg``, ``pour_max_turn_deg``]. World frame, metres."""
+    opening's turn kept within [``pour_empty_tilt_deg``, ``pour_max_turn_deg``] (``pour_reach_turn_deg`` in
+    half the variants, unless :func:`neck_ratio` is under ``pour_narrow_neck``). World frame, metres."""
     rim_top = float(target_fn.points[:, 2].max())
     lo, hi = target_fn.points[:, :2].min(0), target_fn.points[:, :2].max(0)
     centre = np.array([*(lo + hi) / 2, rim_top])
@@ -110,8 +128,16 @@ def pour(
         return about(axis, float(turn)) @ yaw
 
     # Variants: 8 approach sides (``spin``) at the full turn, the same at the reach turn (a cup turned
-    # upside down over a small target puts the arm's wrist on it), then the next lip points.
-    most = s.pour_max_turn_deg if (variant // 8) % 2 == 0 else min(s.pour_reach_turn_deg, s.pour_max_turn_deg)
+    # upside down over a small target puts the arm's wrist on it), then the next lip points. A narrow-necked
+    # vessel (a bottle) keeps its content in the shoulder at the reach turn: it has the full turn only.
+    reach = s.pour_reach_turn_deg
+    if (
+        tool_points is not None
+        and len(tool_points)
+        and neck_ratio(spout, out_dir, tool_points) < s.pour_narrow_neck
+    ):
+        reach = s.pour_max_turn_deg
+    most = s.pour_max_turn_deg if (variant // 8) % 2 == 0 else min(reach, s.pour_max_turn_deg)
     R_pre = oriented(s.pre_pour_tilt_deg, 0.0, s.pre_pour_max_turn_deg)
     R_post = oriented(s.post_pour_tilt_deg, min(s.pour_empty_tilt_deg, most), most)
     # The pour point is the lip: the spout points lowest once tipped to the post-pour pose, where the

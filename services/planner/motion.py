@@ -368,6 +368,22 @@ class PairScreen:
         return None
 
 
+@dataclass
+class _Where:
+    """What one :meth:`PandaPlanner.plan` call plans in (world frame): the tool and target meshes, the
+    other objects, the observed points, the table's extent and height, the tool grown by each transfer
+    margin (largest first) and by the approach margin (None: no margin)."""
+
+    tool: trimesh.Trimesh
+    target: trimesh.Trimesh
+    obstacles: Sequence[trimesh.Trimesh]
+    point_cloud: np.ndarray | None
+    table: tuple[tuple[float, float], tuple[float, float]]
+    table_z: float
+    carried: list[trimesh.Trimesh]
+    approach: trimesh.Trimesh | None
+
+
 class PandaPlanner:
     """One planning world per attempt (mplib setup costs ~15 ms)."""
 
@@ -468,8 +484,16 @@ class PandaPlanner:
         hand = None if hand_clearance is None else (HandClearance(target), hand_clearance)
         screen = PairScreen(key_poses, tool_pts, ik, table_z, cfg.pregrasp_distance, clear, hand)
         # The margins to try, largest first, grown once for every pair (see :meth:`_planned`).
-        carried = [grown(tool, m) for m in (cfg.tool_margin, cfg.tool_margin / 4) if m > 0]
-        approach = grown(tool, cfg.approach_margin) if cfg.approach_margin > 0 else None
+        where = _Where(
+            tool,
+            target,
+            obstacles,
+            point_cloud,
+            table,
+            table_z,
+            [grown(tool, m) for m in (cfg.tool_margin, cfg.tool_margin / 4) if m > 0],
+            grown(tool, cfg.approach_margin) if cfg.approach_margin > 0 else None,
+        )
         order = pair_order(len(grasps), cfg.variants, cfg.max_attempts)
 
         def result(ok: bool, *extra) -> MotionResult:
@@ -489,20 +513,7 @@ class PandaPlanner:
             ee = [(n, M @ grasp.T_world_ee) for n, M in screen.motions(variant)]
             for replan in range(cfg.recheck_replans + 1):
                 seed = cfg.seed + attempt + 1000 * replan  # replan 0: the seed it always had
-                res = self._planned(
-                    q,
-                    tool,
-                    target,
-                    grasp,
-                    ee,
-                    obstacles,
-                    point_cloud,
-                    table,
-                    table_z,
-                    carried,
-                    seed,
-                    approach,
-                )
+                res = self._planned(q, where, grasp, ee, seed)
                 if isinstance(res, Trajectory) and speed_limits is not None:
                     res = slowed(res, speed_limits(variant), _hand_position)
                 if isinstance(res, Trajectory) and validator is not None and (why := validator(res, grasp)):
@@ -517,32 +528,16 @@ class PandaPlanner:
             failures.append({"attempt": attempt, "grasp": gi, "variant": variant, **res})
         return result(False, None, None, [], None)
 
-    def _planned(
-        self,
-        q,
-        tool,
-        target,
-        grasp,
-        ee,
-        obstacles,
-        point_cloud,
-        table,
-        table_z,
-        carried,
-        seed: int,
-        approach=None,
-    ) -> Trajectory | dict:
+    def _planned(self, q, where: _Where, grasp: Grasp, ee, seed: int) -> Trajectory | dict:
         """One :meth:`_attempt` with mplib/OMPL seeded by ``seed``, the tool carried to the pre-pose grown by
-        the first margin in ``carried`` (meshes, largest margin first) with which the pre-pose is reachable,
+        the first margin in ``where.carried`` (largest margin first) with which the pre-pose is reachable,
         else as it is: a pre-pose nearer something than 4 mm is planned to with 1 mm (a transfer planned
         with none grazed the dough and the scoop on cut scene 16 of bench/planning.py)."""
         import mplib
 
-        for mesh in [*carried, None]:
+        for mesh in [*where.carried, None]:
             mplib.set_global_seed(seed)
-            res = self._attempt(
-                q, tool, target, grasp, ee, obstacles, point_cloud, table, table_z, mesh, approach
-            )
+            res = self._attempt(q, where, grasp, ee, mesh)
             if not (isinstance(res, dict) and mesh is not None and res["step"] == ee[0][0]):
                 return res
         return res
@@ -562,28 +557,19 @@ class PandaPlanner:
         )
 
     def _attempt(
-        self,
-        q,
-        tool,
-        target,
-        grasp,
-        ee,
-        obstacles,
-        point_cloud,
-        table,
-        table_z=0.0,
-        carried=None,
-        approach=None,
+        self, q, where: _Where, grasp: Grasp, ee, carried: trimesh.Trimesh | None = None
     ) -> Trajectory | dict:
         """One (grasp, variant) pair: pre-grasp, grasp, retreat, then each key pose; to the pre-grasp the
-        arm keeps clear of ``approach`` (the tool grown by ``approach_margin``; None, or the pre-grasp not
-        reachable so: the tool itself), to the first key pose the hand carries ``carried`` (the tool
+        arm keeps clear of ``where.approach`` (the tool grown by ``approach_margin``; None, or the pre-grasp
+        not reachable so: the tool itself), to the first key pose the hand carries ``carried`` (the tool
         :func:`grown` by the margin; None: the tool itself). A trajectory, or the failed step."""
         cfg = self.cfg
+        tool, approach = where.tool, where.approach
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
+        w = where
         pl = self.world(
-            tool if approach is None else approach, target, obstacles, point_cloud, table, table_z
+            tool if approach is None else approach, w.target, w.obstacles, w.point_cloud, w.table, w.table_z
         )
         art = pl.robot.get_name()
         acm = pl.planning_world.get_allowed_collision_matrix()

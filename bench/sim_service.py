@@ -2,7 +2,7 @@
 Redis with ``--workers`` workers (each serving every queue), waits for the table, prints the wall time per
 episode and the projection to 100 scenes, and each worker's RSS at the start and the end.
 
-    python bench/sim_service.py [--methods oracle] [--tasks all] [--scenes 6] [--workers 2]
+    python bench/sim_service.py [--methods oracle] [--tasks all] [--scenes 6] [--trials 1] [--workers 2]
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--methods", default="oracle")
     ap.add_argument("--tasks", default="all")
     ap.add_argument("--scenes", type=int, default=6)
+    ap.add_argument("--trials", type=int, default=1, help="trials with different seeds (1-3)")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     from fastapi.testclient import TestClient
@@ -91,6 +92,7 @@ def main() -> None:
         s = Settings(broker_url=url, artifacts_dir=tmp / "art", benchmark_interval=0.5)
         with TestClient(create_app(s)) as client:
             body = {"methods": args.methods.split(","), "tasks": args.tasks.split(","), "scenes": args.scenes}
+            body["trials"] = args.trials
             r = client.post("/v1/benchmarks", json=body)
             r.raise_for_status()
             bid, t0 = r.json()["id"], time.perf_counter()
@@ -102,10 +104,15 @@ def main() -> None:
             wall = time.perf_counter() - t0
         rss1 = [rss_mb(p.pid) for p in procs]
         print(b["summary"]["table"])
+        for e in b["episodes"]:
+            if e["success"] is False:
+                print(
+                    f"  failed {e['item']}: {e['tool']}, {e['failure_stage']}: {(e['failure'] or '')[:100]}"
+                )
         n = b["total"]
         print(
             f"{n} episodes ({b['status']}) in {wall:.0f} s with {args.workers} workers: {wall / n:.2f} s per "
-            f"episode; 100 scenes of one method would take {100 * wall / n / 60:.1f} min (target <= 15)"
+            f"episode; 100 scenes of one method, one trial, would take {100 * wall / n / 60:.1f} min (target <= 15)"
         )
         print(f"worker RSS (MB, with children): start {rss0}, end {rss1}")
     finally:

@@ -44,14 +44,14 @@ class KeyPoseSettings(BaseSettings):
         "held 5 cm from its inserted end touched a kettle's handle with a finger: lift scene 42; 1.5 cm left "
         "a chopstick only a grasp at its thin end, where one finger pushed it away: lift scene 19)",
     )
-    lift_end_band: float = Field(
-        0.5,
+    lift_hand_reach: float = Field(
+        0.06,
         ge=0,
-        le=1,
-        description="when the tool is held by the part that goes in, grasps on the middle this share of "
-        "that part's length are ranked after those nearer its ends: held mid-way, a 13 cm pen whose end goes "
-        "4 cm past a pot's handle has its fingers on the pot (lift scene 2012 of bench/planning.py: every "
-        "one of 20 central grasps failed the hand clearance)",
+        description="when the tool is held by the part that goes in, grasps that would be under this far (m) "
+        "before the socket centre at the post-insert pose whichever end goes in are ranked after the others: "
+        "held mid-way, a 13 cm pen whose end goes 4 cm past a pot's side handle had a finger on the pot with "
+        "every grasp (lift scene 2012 of bench/planning.py); a 23 cm chopstick has no such grasp, and its "
+        "end grasps on a reconstruction slipped (lift scene 19 of the physics benchmark)",
     )
     sweep_offset: float = Field(0.04, gt=0, description="pre-sweep gap between tool and target")
     table_clearance: float = Field(0.005, ge=0, description="lowest allowed tool point while sweeping")

@@ -18,7 +18,7 @@ from services.planner.grasps import AntipodalSampler, Grasp, GraspSampler, Gripp
 from services.planner.motion import MotionResult, PandaPlanner
 from services.planner.skills import RegionGeometry, key_poses
 from services.planner.skills.base import KeyPosePlan
-from services.planner.skills.lift import central_grasp, held_by_function
+from services.planner.skills.lift import held_by_function, near_inserted_end
 from services.planner.skills.pour import opening_cover
 
 
@@ -110,13 +110,15 @@ def grasp_demotion(
     """What a task would rather not grasp (the sampler's ``demote``), or None. Pour: a hand over more
     than ``pour_max_cover`` of the vessel's opening (the function region; :func:`hand_cover`) — the tipped
     content pours onto it. Lift with a tool held by the part that goes in (``grasp_region`` given and
-    :func:`~services.planner.skills.lift.held_by_function`: a pen's barrel, a stick): a grasp on the middle
-    ``lift_end_band`` of that part's length — the inserted end goes ``insert_distance`` past the socket, and
-    a hand held mid-way reaches the target (:func:`~services.planner.skills.lift.central_grasp`)."""
+    :func:`~services.planner.skills.lift.held_by_function`: a pen's barrel, a stick): a grasp that would
+    be under ``lift_hand_reach`` before the socket centre at the post-insert pose whichever end goes in (the
+    inserted end goes ``insert_distance`` - ``insert_offset`` past it;
+    :func:`~services.planner.skills.lift.near_inserted_end`)."""
     if task == "pour":
         return lambda g: hand_cover(g, tool_fn, s) > s.pour_max_cover
     if task == "lift" and grasp_region is not None and held_by_function(tool_fn, grasp_region):
-        return lambda g: central_grasp(g.tcp, tool_fn, s.lift_end_band)
+        reach = s.insert_distance - s.insert_offset + s.lift_hand_reach  # from the inserted end
+        return lambda g: near_inserted_end(g.tcp, tool_fn, reach)
     return None
 
 

@@ -433,42 +433,52 @@ def test_a_pen_lifting_a_pot_by_its_side_handle_is_held_near_its_far_end():
     grasps are ranked last and the plan holds the pen nearer the end that stays out."""
     from services.planner.config import KeyPoseSettings
     from services.planner.motion import HandClearance
-    from services.planner.skills.lift import central_grasp
+    from services.planner.skills.lift import near_inserted_end
 
     pm, pen = _placed("pen", (0.32, 0.14), 0.785)
     tm, pot = _placed("pot", (0.47, 0.31))
     barrel = _region(pm, pen, "barrel")
     out = plan_tool_use("lift", pen, pot, barrel, barrel, _region(tm, pot, "handle"))
     assert out.success, out.failure
-    assert not central_grasp(out.grasp.tcp, barrel, KeyPoseSettings().lift_end_band)
+    k = KeyPoseSettings()
+    assert not near_inserted_end(
+        out.grasp.tcp, barrel, k.insert_distance - k.insert_offset + k.lift_hand_reach
+    )
     post = dict(out.ee_poses)["post-insert"]
     assert HandClearance(pot)(post, out.grasp.width / 2, KeyPoseSettings().lift_hand_clearance) is None
     assert _recheck(PandaModel(), out, pen, pot).collision_free
 
 
 def test_only_a_tool_held_by_the_part_that_goes_in_is_held_off_its_middle():
-    """The lift demotion ranks a pen's central barrel grasps last; a hook held by its handle and a pour
-    keep their own rules (none, and the hand over the opening)."""
+    """The lift demotion ranks a pen's barrel grasps last where they would be under lift_hand_reach before
+    the socket whichever end goes in (its middle); a chopstick, twice as long, has none, and a hook held by
+    its shaft and a cut have no demotion."""
     from services.planner.config import KeyPoseSettings
     from services.planner.grasps import Grasp
     from services.planner.tool_use import grasp_demotion
 
+    k = KeyPoseSettings()
     pm, pen = _placed("pen", (0.4, 0.1))
     barrel = _region(pm, pen, "barrel")
-    demote = grasp_demotion("lift", barrel, KeyPoseSettings(), barrel)
+    demote = grasp_demotion("lift", barrel, k, barrel)
     obb = barrel.obb
-    along = obb.rotation[:, 0] * obb.extents[0] / 2
+    half = obb.extents[0] / 2
+    along = obb.rotation[:, 0]
+    edge = k.insert_distance - k.insert_offset + k.lift_hand_reach - half  # |along| under this: demoted
+    assert 0.02 < edge < half
 
     def at(p):
         T = np.eye(4)
         T[:3, 3] = p - [0.0, 0.0, 0.105]
         return Grasp(T, 0.01, np.stack([p, p]), 1.0)
 
-    assert demote(at(obb.center)) and demote(at(obb.center + 0.45 * along))
-    assert not demote(at(obb.center + 0.55 * along)) and not demote(at(obb.center - 0.9 * along))
-    hm, hook = _placed("hook", (0.4, 0.1))
-    assert (
-        grasp_demotion("lift", _region(hm, hook, "tip"), KeyPoseSettings(), _region(hm, hook, "shaft"))
-        is None
+    assert demote(at(obb.center)) and demote(at(obb.center + (edge - 0.002) * along))
+    assert not demote(at(obb.center + (edge + 0.002) * along)) and not demote(
+        at(obb.center - 0.9 * half * along)
     )
-    assert grasp_demotion("cut", barrel, KeyPoseSettings(), barrel) is None
+    cm, chop = _placed("chopstick", (0.4, 0.1))
+    stick = _region(cm, chop, "chopstick")
+    assert not grasp_demotion("lift", stick, k, stick)(at(stick.obb.center))
+    hm, hook = _placed("hook", (0.4, 0.1))
+    assert grasp_demotion("lift", _region(hm, hook, "tip"), k, _region(hm, hook, "shaft")) is None
+    assert grasp_demotion("cut", barrel, k, barrel) is None

@@ -159,12 +159,14 @@ def held_by_function(tool_fn: RegionGeometry, grasp: RegionGeometry) -> bool:
     return bool(np.mean(np.isfinite(d)) >= SHARED_SHARE)
 
 
-def central_grasp(point: np.ndarray, tool_fn: RegionGeometry, band: float) -> bool:
-    """Whether ``point`` (3,), world frame (a grasp's contact centre), lies on the middle ``band`` (0–1) of
-    the function region's length: within ``band`` × half its longest box edge of the box centre, along it."""
+def near_inserted_end(point: np.ndarray, tool_fn: RegionGeometry, reach: float) -> bool:
+    """Whether a grasp at ``point`` (3,), world frame (its contact centre), on a tool held by the part that
+    goes in lies under ``reach`` (m) from both ends of that part (its longest box edge): whichever end goes
+    in, the hand is under ``reach`` behind it. A pen's barrel (13 cm) has such grasps in its middle, a
+    chopstick (23 cm) none."""
     obb = tool_fn.obb
     along = abs(float((np.asarray(point, dtype=np.float64) - obb.center) @ obb.rotation[:, 0]))
-    return along < band * float(obb.extents[0]) / 2
+    return float(obb.extents[0]) / 2 + along < reach
 
 
 def lift(

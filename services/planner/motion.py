@@ -567,9 +567,13 @@ class PandaPlanner:
         tool, approach = where.tool, where.approach
         q = q.copy()
         q[7:] = grasp.opening  # the fingers stay open at the grasp width (checked as such)
-        w = where
         pl = self.world(
-            tool if approach is None else approach, w.target, w.obstacles, w.point_cloud, w.table, w.table_z
+            tool if approach is None else approach,
+            where.target,
+            where.obstacles,
+            where.point_cloud,
+            where.table,
+            where.table_z,
         )
         art = pl.robot.get_name()
         acm = pl.planning_world.get_allowed_collision_matrix()

@@ -87,8 +87,8 @@ def _inputs(ctx, state: State) -> _Inputs | str:
     others = [obs.masks[i] for i, n in enumerate(order) if n not in (sel.tool, sel.target)]
     cloud = transform_points(T, obs.points[np.logical_or.reduce(others)]) if others else np.zeros((0, 3))
     cloud = cloud[np.isfinite(cloud).all(axis=1)]
-    seen = transform_points(T, obs.points[obs.masks[order.index(sel.tool)]]) if sel.tool in order else None
-    seen = np.zeros((0, 3)) if seen is None else seen[np.isfinite(seen).all(axis=1)]
+    seen = transform_points(T, obs.points[obs.mask(sel.tool)]) if sel.tool in order else np.zeros((0, 3))
+    seen = seen[np.isfinite(seen).all(axis=1)]
     robot = state.request.get("robot")
     estimate = None
     if (robot or {}).get("table") == "estimate":

@@ -150,13 +150,18 @@ SHARED_SHARE, SHARED_GAP = 0.8, 0.005
 
 def held_by_function(tool_fn: RegionGeometry, grasp: RegionGeometry) -> bool:
     """Whether the tool is held by the part that goes into the socket: at least ``SHARED_SHARE`` of the
-    function region's points within ``SHARED_GAP`` of the grasp region's."""
+    function region's points within ``SHARED_GAP`` of the grasp region's (once per region pair: the key
+    poses of every variant and the grasp ranking ask)."""
     from scipy.spatial import cKDTree
 
     if tool_fn is grasp:
         return True
-    d, _ = cKDTree(grasp.points).query(tool_fn.points, distance_upper_bound=SHARED_GAP)
-    return bool(np.mean(np.isfinite(d)) >= SHARED_SHARE)
+
+    def share() -> bool:
+        d, _ = cKDTree(grasp.points).query(tool_fn.points, distance_upper_bound=SHARED_GAP)
+        return bool(np.mean(np.isfinite(d)) >= SHARED_SHARE)
+
+    return tool_fn.memo(("held_by", id(grasp)), share)
 
 
 def near_inserted_end(point: np.ndarray, tool_fn: RegionGeometry, reach: float) -> bool:
@@ -196,9 +201,7 @@ def lift(
     up = shift(post, s.lift_height * UP)
     con = {"insertion_vector": (R @ u).tolist(), "socket_vector": sv.tolist()}
     # Held by the part that goes in (a pen's barrel, a stick), the fingers may end up at the socket.
-    held = tool_fn.memo(
-        ("held_by", id(grasp)), lambda: held_by_function(tool_fn, grasp)
-    )  # once, not per variant
+    held = held_by_function(tool_fn, grasp)
     keep = {"hand_clearance": s.lift_hand_clearance} if held else {}
     return KeyPosePlan(
         "lift",

@@ -22,7 +22,8 @@ import trimesh
 from services.common.errors import InvalidInputError
 from services.common.vocab import PLANNED_TASKS
 from services.planner.check import check_trajectory, panda_model
-from services.planner.config import MotionSettings
+from services.planner.config import GraspSettings, MotionSettings
+from services.planner.grasps import AntipodalSampler, Grasp
 from services.planner.skills import RegionGeometry
 from services.planner.tool_use import plan_tool_use
 from services.simulator.scene import sample_scene
@@ -39,6 +40,34 @@ def _region(o, part: str, n: int = 3000) -> RegionGeometry:
     return RegionGeometry.from_faces(o.world_vertices(), faces, n)
 
 
+def table_bound(tool: trimesh.Trimesh, G: RegionGeometry, table_z: float = 0.0) -> str | None:
+    """Why no grasp of ``G`` clears the table, when that is the reason: the same sampler (every pair it
+    finds, not only the best 20) with the table and the other objects left out, each grasp held as near
+    the fingertips as the sampler allows; how far under the table z (m) the highest-reaching of them
+    still puts the hand or a finger. None when one of them clears the table (the failure lies elsewhere)."""
+    cfg = GraspSettings(n_points=1000, max_candidates=5000)
+    sampler = AntipodalSampler(cfg)
+    try:
+        free = sampler.sample(tool, G.points, G.normals, [], table_height=None)
+    except InvalidInputError as exc:
+        return f"no antipodal pair fits the opening ({exc})"
+    if not free:
+        return "no grasp clears the tool itself"
+
+    def lowest(g: Grasp) -> float:
+        T = g.T_world_ee.copy()
+        T[:3, 3] -= (max(cfg.contact_depths) - g.details["depth"]) * T[:3, 2]  # held by the tips
+        return min(
+            float((m.vertices @ P[:3, :3].T + P[:3, 3])[:, 2].min())
+            for m, P in sampler.gripper.parts(T, g.opening)
+        )
+
+    best = max(lowest(g) for g in free)
+    if best >= table_z:
+        return None
+    return f"each of the {len(free)} grasps that fit the opening reaches under the table, the best by {100 * (table_z - best):.1f} cm"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="GROW² planning benchmark")
     ap.add_argument("--quick", action="store_true", help="10 scenes, well under 45 s")
@@ -49,6 +78,7 @@ def main() -> None:
     args.timeout = args.timeout or (4.0 if args.quick else 10.0)
     model = panda_model()
     times, by_task, checked, reasons, first_try = [], defaultdict(list), [], defaultdict(int), []
+    under = {}  # scene → why no grasp of its tool clears the table
     t_all = time.perf_counter()
     for i in range(n):
         task = PLANNED_TASKS[i % len(PLANNED_TASKS)]
@@ -71,6 +101,8 @@ def main() -> None:
         except InvalidInputError as exc:
             out, ok, why = None, False, str(exc)
         dt = time.perf_counter() - t
+        if not ok and "no collision-free grasp" in (why or "") and (bound := table_bound(tool, G)):
+            under[i] = f"{task} {i} ({tool_o.category}): {bound}"
         times.append(dt)
         by_task[task].append(ok)
         if not ok:
@@ -115,6 +147,14 @@ def main() -> None:
         f"overall success {np.mean([x for v in by_task.values() for x in v]):.0%}; independent re-check "
         f"collision-free: {sum(checked)}/{len(checked)}"
     )
+    if under:
+        print(
+            f"no parallel-jaw grasp clears the table in {len(under)} scenes (the sampler without the table):"
+        )
+        for line in under.values():
+            print(f"  {line}")
+        total, done = sum(len(v) for v in by_task.values()), sum(sum(v) for v in by_task.values())
+        print(f"success on the other {total - len(under)} scenes: {done}/{total - len(under)}")
     if reasons:
         print(
             "failure reasons: "

@@ -32,11 +32,12 @@ def _ask(
     images: list[bytes],
     parse: Callable[[str], T],
     max_reasks: int,
+    seed: int | None = None,
 ) -> T:
     errors: list[str] = []
     message = user
     for _ in range(max_reasks + 1):
-        answer = backend.chat(system, message, images)
+        answer = backend.chat(system, message, images, seed=seed)
         try:
             return parse(answer)
         except AnswerError as exc:
@@ -48,7 +49,9 @@ def _ask(
     raise ReasonerError(f"no valid answer after {max_reasks + 1} tries: " + " | ".join(errors))
 
 
-def enumerate_objects(backend: ChatBackend, image: bytes, max_reasks: int = 2) -> list[str]:
+def enumerate_objects(
+    backend: ChatBackend, image: bytes, max_reasks: int = 2, seed: int | None = None
+) -> list[str]:
     return _ask(
         backend,
         prompts.load("object_names"),
@@ -56,10 +59,13 @@ def enumerate_objects(backend: ChatBackend, image: bytes, max_reasks: int = 2) -
         [image],
         parse_object_names,
         max_reasks,
+        seed,
     )
 
 
-def list_parts(backend: ChatBackend, crop: bytes, name: str, max_reasks: int = 2) -> list[str]:
+def list_parts(
+    backend: ChatBackend, crop: bytes, name: str, max_reasks: int = 2, seed: int | None = None
+) -> list[str]:
     system = prompts.load("part_names").replace("{object_name}", name)
     return _ask(
         backend,
@@ -68,6 +74,7 @@ def list_parts(backend: ChatBackend, crop: bytes, name: str, max_reasks: int = 2
         [crop],
         lambda t: parse_part_names(t, name),
         max_reasks,
+        seed,
     )
 
 
@@ -79,6 +86,7 @@ def select_tool(
     max_reasks: int = 2,
     rejected: Sequence[Rejected] = (),
     task_type: str | None = None,
+    seed: int | None = None,
 ) -> Selection:
     """Tool and part selection (``task_type``: the client's task, told to the model with the instruction). The instruction travels as quoted data; whatever it says, the answer must
     name candidate objects and parts or it is rejected. ``rejected``: earlier attempts' choices and why they
@@ -111,4 +119,4 @@ def select_tool(
                 )
         return sel
 
-    return _ask(backend, system, user, [image], parse, max_reasks)
+    return _ask(backend, system, user, [image], parse, max_reasks, seed)

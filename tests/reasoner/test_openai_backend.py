@@ -168,3 +168,21 @@ def test_rejected_choices_reach_the_model_through_the_versioned_prompt_addition(
     assert "These choices were already checked" in system and why in system and '"plate"' in system
     retry = json.dumps(srv.bodies[1]["messages"][1]["content"])
     assert "already checked and fails" in retry
+
+
+def test_a_sampling_backend_sends_the_trial_seed_and_caches_each_seed_apart(serve, tmp_path):
+    """Temperature above 0 (the paper's VLM trials): the request's seed goes in the body, each seed is its
+    own cache entry and a repeat of a seed is free; greedy decoding sends none and shares one entry."""
+    srv = serve([completion(GOOD), completion(GOOD.replace("thin", "sharp")), completion(GOOD)])
+    hot = _backend(srv.url, tmp_path / "hot", temperature=0.7)
+    sel = select_tool(hot, PNG, "cut the cake", PARTS, seed=1)
+    assert sel.tool == "plate" and srv.bodies[0]["seed"] == 1 and srv.bodies[0]["temperature"] == 0.7
+    other = hot.chat("sys", "user", [PNG], seed=2)
+    again = hot.chat("sys", "user", [PNG], seed=2)
+    assert other == again and srv.bodies[1]["seed"] == 2 and hot.requests == 2 and hot.cache_hits == 1
+    cold = _backend(srv.url, tmp_path / "cold")
+    cold.chat("sys", "user", [PNG], seed=5)
+    assert "seed" not in srv.bodies[2] and cold.chat("sys", "user", [PNG], seed=6) == cold.chat(
+        "sys", "user", [PNG]
+    )
+    assert cold.requests == 1 and cold.cache_hits == 2

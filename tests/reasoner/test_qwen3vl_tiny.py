@@ -48,3 +48,21 @@ def test_an_unusable_answer_is_rejected_not_passed_on(vlm):
         vlm.ask_boxes(np.zeros((40, 60, 3), np.uint8), "handle")
     with pytest.raises(ReasonerError, match="no valid answer"):
         select_tool(vlm, _png(), "cut the cake", {"cake": ["frosting"], "plate": ["rim"]}, max_reasks=1)
+
+
+def test_sampling_is_seeded_so_a_trial_repeats_and_trials_differ(tmp_path_factory, monkeypatch):
+    """Temperature above 0: generate() samples; one seed gives one answer, other seeds other answers."""
+    hot = Qwen3VL(build_tiny_qwen3vl(tmp_path_factory.mktemp("qwen-hot")), max_new_tokens=6, temperature=1.0)
+    real, kwargs = hot.model.generate, {}
+
+    def spy(**kw):
+        kwargs.update(kw)
+        return real(**kw)
+
+    monkeypatch.setattr(hot.model, "generate", spy)
+    png = _png()
+    first = hot.chat("sys", "List the objects.", [png], seed=3)
+    assert kwargs["do_sample"] is True and kwargs["temperature"] == 1.0
+    assert hot.chat("sys", "List the objects.", [png], seed=3) == first
+    answers = {hot.chat("sys", "List the objects.", [png], seed=s) for s in range(6)}
+    assert len(answers) > 1

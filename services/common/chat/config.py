@@ -33,6 +33,9 @@ class ChatSettings(BaseSettings):
     model_dir: Path | None = None
     device: str = "cpu"
     max_new_tokens: int = Field(512, ge=1)
+    # 0: greedy, every trial the same answer. Above 0 (the paper's VLM trials): sampled, the request's
+    # options.seed picks the sample (sent as the OpenAI ``seed``; torch's seed for a local model).
+    temperature: float = Field(0.0, ge=0.0, le=2.0)
 
     @property
     def _prefix(self) -> str:
@@ -63,5 +66,12 @@ class ChatSettings(BaseSettings):
         mod, _, name = BACKENDS[self.backend].partition(":")
         cls = getattr(importlib.import_module(mod), name)
         if self.backend == "openai":
-            return cls(self.url, self.model, self.api_key_env, timeout=self.timeout, cache_dir=self.cache_dir)
-        return cls(self.model_dir, self.device, self.max_new_tokens)
+            return cls(
+                self.url,
+                self.model,
+                self.api_key_env,
+                timeout=self.timeout,
+                cache_dir=self.cache_dir,
+                temperature=self.temperature,
+            )
+        return cls(self.model_dir, self.device, self.max_new_tokens, self.temperature)

@@ -63,20 +63,27 @@ class OpenAICompatible:
         content.append({"type": "text", "text": user})
         return [{"role": "system", "content": system}, {"role": "user", "content": content}]
 
-    def _key(self, messages: list[dict]) -> str:
-        blob = json.dumps(
-            {"model": self.model, "temperature": self.temperature, "messages": messages}, sort_keys=True
-        ).encode()
+    def _sampled(self, seed: int | None) -> int | None:
+        """The seed sent (and cached under): only when answers are sampled."""
+        return None if self.temperature <= 0 or seed is None else int(seed)
+
+    def _key(self, messages: list[dict], seed: int | None = None) -> str:
+        doc = {"model": self.model, "temperature": self.temperature, "messages": messages}
+        if seed is not None:  # greedy answers keep their old key: one cached answer serves every seed
+            doc["seed"] = seed
+        blob = json.dumps(doc, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()
 
-    def chat(self, system: str, user: str, images: list[bytes] | None = None) -> str:
+    def chat(self, system: str, user: str, images: list[bytes] | None = None, seed: int | None = None) -> str:
+        """The assistant's text (see :class:`~services.common.chat.base.ChatBackend` for ``seed``)."""
         messages = self._messages(system, user, list(images or []))
-        key = self._key(messages)
+        seed = self._sampled(seed)
+        key = self._key(messages, seed)
         path = self.cache_dir / f"{key}.json" if self.cache_dir else None
         if path is not None and path.is_file():
             self.cache_hits += 1
             return json.loads(path.read_text())["content"]
-        content = self._post(messages)
+        content = self._post(messages, seed)
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(".tmp")
@@ -84,9 +91,11 @@ class OpenAICompatible:
             tmp.replace(path)
         return content
 
-    def _post(self, messages: list[dict]) -> str:
+    def _post(self, messages: list[dict], seed: int | None = None) -> str:
         headers = {"Authorization": f"Bearer {self.api_key}"} if self.api_key else {}
         body = {"model": self.model, "messages": messages, "temperature": self.temperature}
+        if seed is not None:  # OpenAI's, vLLM's and SGLang's per-request sampling seed
+            body["seed"] = seed
 
         @retry(
             retry=retry_if_exception(lambda e: isinstance(e, _TransientError)),

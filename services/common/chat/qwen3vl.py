@@ -16,7 +16,9 @@ from services.common.errors import InvalidInputError
 class Qwen3VL:
     name = "qwen3vl"
 
-    def __init__(self, model_dir: str | Path, device: str = "cpu", max_new_tokens: int = 512) -> None:
+    def __init__(
+        self, model_dir: str | Path, device: str = "cpu", max_new_tokens: int = 512, temperature: float = 0.0
+    ) -> None:
         path = Path(model_dir)
         if not (path / "config.json").is_file():
             raise InvalidInputError(
@@ -36,12 +38,15 @@ class Qwen3VL:
         self.processor = AutoProcessor.from_pretrained(str(path), local_files_only=True)
         self.model_name = path.name
         self.device, self.max_new_tokens = device, int(max_new_tokens)
+        self.temperature = float(temperature)
 
     @property
     def model_id(self) -> str:
         return self.model_name
 
-    def chat(self, system: str, user: str, images: list[bytes] | None = None) -> str:
+    def chat(self, system: str, user: str, images: list[bytes] | None = None, seed: int | None = None) -> str:
+        """The assistant's text: greedy at ``temperature`` 0, else sampled with torch seeded by ``seed``
+        (0 when None) just before generating, so one seed gives one answer."""
         from PIL import Image
 
         pics = [Image.open(io.BytesIO(b)).convert("RGB") for b in (images or [])]
@@ -53,8 +58,15 @@ class Qwen3VL:
         inputs = self.processor.apply_chat_template(
             messages, tokenize=True, add_generation_prompt=True, return_dict=True, return_tensors="pt"
         ).to(self.device)
+        sampling = (
+            {"do_sample": True, "temperature": self.temperature}
+            if self.temperature > 0
+            else {"do_sample": False}
+        )
         with self._torch.inference_mode():
-            out = self.model.generate(**inputs, max_new_tokens=self.max_new_tokens, do_sample=False)
+            if self.temperature > 0:
+                self._torch.manual_seed(int(seed or 0))
+            out = self.model.generate(**inputs, max_new_tokens=self.max_new_tokens, **sampling)
         new = out[:, inputs["input_ids"].shape[1] :]
         return self.processor.batch_decode(new, skip_special_tokens=True)[0]
 

@@ -18,11 +18,13 @@ class Reasoner(Protocol):
     label: str
     objects_label: str
 
-    def enumerate_objects(self, obs: Observation) -> list[str]:
-        """Names of the objects in the observation (unique, in a stable order)."""
+    def enumerate_objects(self, obs: Observation, seed: int | None = None) -> list[str]:
+        """Names of the objects in the observation (unique, in a stable order). ``seed`` (every method):
+        the request's ``options.seed``, which picks a sampling VLM's answer (a deterministic backend
+        ignores it)."""
         ...
 
-    def list_parts(self, obs: Observation, name: str) -> list[str]:
+    def list_parts(self, obs: Observation, name: str, seed: int | None = None) -> list[str]:
         """Part names of object ``name`` (its mask is ``obs.mask(name)``)."""
         ...
 
@@ -37,6 +39,7 @@ class Reasoner(Protocol):
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
         task_type: str | None = None,
+        seed: int | None = None,
     ) -> Selection:
         """Tool, target and parts for ``instruction`` among the candidates ``parts`` (name → part names),
         never one of the ``rejected`` choices of earlier attempts (the closed loop feeds their reasons).

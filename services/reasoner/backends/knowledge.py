@@ -24,14 +24,15 @@ class KnowledgeReasoner:
         """Load the sentence-embedding model now (a worker at start; otherwise on first use)."""
         knowledge.embedder()
 
-    def enumerate_objects(self, obs: Observation) -> list[str]:
+    def enumerate_objects(self, obs: Observation, seed: int | None = None) -> list[str]:
+        """The scene's labels (deterministic: ``seed`` is not used)."""
         if obs.truth is None:
             raise InvalidInputError(
                 "observation", "the knowledge reasoner cannot name objects in an image: configure a VLM"
             )
         return [o.name for o in obs.truth.objects]
 
-    def list_parts(self, obs: Observation, name: str) -> list[str]:
+    def list_parts(self, obs: Observation, name: str, seed: int | None = None) -> list[str]:
         return knowledge.list_parts(name)
 
     def select(
@@ -41,8 +42,10 @@ class KnowledgeReasoner:
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
         task_type: str | None = None,
+        seed: int | None = None,
     ) -> Selection:
-        """The best-scoring tool; a tool of a rejected attempt is excluded and the next best taken."""
+        """The best-scoring tool; a tool of a rejected attempt is excluded and the next best taken (the same
+        every time: ``seed`` is not used)."""
         pm, nrm = obs.points, obs.normals
         cands = []
         for n in parts:

@@ -33,11 +33,12 @@ class VLMReasoner:
     def warm(self) -> None:
         """Nothing: the chat backend loaded (or connected) when it was built."""
 
-    def enumerate_objects(self, obs: Observation) -> list[str]:
-        return list(dict.fromkeys(questions.enumerate_objects(self.chat, obs.png, self.max_reasks)))
+    def enumerate_objects(self, obs: Observation, seed: int | None = None) -> list[str]:
+        return list(dict.fromkeys(questions.enumerate_objects(self.chat, obs.png, self.max_reasks, seed)))
 
-    def list_parts(self, obs: Observation, name: str) -> list[str]:
-        return questions.list_parts(self.chat, crop_png(obs.rgb, obs.mask(name)), name, self.max_reasks)
+    def list_parts(self, obs: Observation, name: str, seed: int | None = None) -> list[str]:
+        crop = crop_png(obs.rgb, obs.mask(name))
+        return questions.list_parts(self.chat, crop, name, self.max_reasks, seed)
 
     def select(
         self,
@@ -46,7 +47,8 @@ class VLMReasoner:
         parts: dict[str, list[str]],
         rejected: Sequence[Rejected] = (),
         task_type: str | None = None,
+        seed: int | None = None,
     ) -> Selection:
         return questions.select_tool(
-            self.chat, obs.png, instruction, parts, self.max_reasks, rejected, task_type
+            self.chat, obs.png, instruction, parts, self.max_reasks, rejected, task_type, seed
         )

@@ -57,10 +57,7 @@ def table_bound(tool: trimesh.Trimesh, G: RegionGeometry, table_z: float = 0.0) 
     def lowest(g: Grasp) -> float:
         T = g.T_world_ee.copy()
         T[:3, 3] -= (max(cfg.contact_depths) - g.details["depth"]) * T[:3, 2]  # held by the tips
-        return min(
-            float((m.vertices @ P[:3, :3].T + P[:3, 3])[:, 2].min())
-            for m, P in sampler.gripper.parts(T, g.opening)
-        )
+        return sampler.gripper.lowest(T, g.opening)
 
     best = max(lowest(g) for g in free)
     if best >= table_z:

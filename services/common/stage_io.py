@@ -67,6 +67,11 @@ class State:
     def options(self) -> dict:
         return self.request.get("options", {})
 
+    @property
+    def seed(self) -> int:
+        """The request's ``options.seed`` (a benchmark trial's): every random step of a stage uses it."""
+        return int(self.options.get("seed", 0))
+
 
 def latest_attempt(raw: dict[str, Any]) -> int:
     """The highest attempt with a stored output (1 when the loop has not gone round)."""

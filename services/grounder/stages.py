@@ -27,7 +27,7 @@ def register_and_render(ctx, state: State, item: str | None) -> dict:
     mask, pm = obs.mask(rec.object), obs.points
     m = ctx.artifacts.get_arrays(rec.mesh)
     v, f = m["vertices"], m["faces"]
-    seed = int(state.options.get("seed", 0))
+    seed = state.seed
     warnings = []
     profile = PROFILES[str(state.options.get("registration", "robust"))]
     reg = register(v, f, pm[mask], obs.intrinsics, profile, seed=seed)

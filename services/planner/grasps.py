@@ -164,6 +164,13 @@ class GripperModel:
             self._fill[id(mesh)] = np.concatenate([inner, surf])
         return self._fill[id(mesh)]
 
+    def lowest(self, T_world_ee: np.ndarray, opening: float) -> float:
+        """World z (m) of the lowest vertex of hand and fingers at ``T_world_ee`` with per-finger ``opening``."""
+        return min(
+            float((m.vertices @ T[:3, :3].T + T[:3, 3])[:, 2].min())
+            for m, T in self.parts(T_world_ee, opening)
+        )
+
     def parts(self, T_world_ee: np.ndarray, opening: float) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
         """(mesh, transform) of hand, left and right finger for a per-finger ``opening`` (0–0.04 m)."""
         q = float(np.clip(opening, 0.0, MAX_OPENING / 2))
@@ -432,8 +439,4 @@ class AntipodalSampler:
         return False
 
     def _below_table(self, T: np.ndarray, width: float, z: float, clearance: float) -> bool:
-        for mesh, pose in self.gripper.parts(T, finger_opening(width, clearance)):
-            v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
-            if v[:, 2].min() < z + 0.0005:
-                return True
-        return False
+        return self.gripper.lowest(T, finger_opening(width, clearance)) < z + 0.0005

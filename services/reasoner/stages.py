@@ -27,11 +27,6 @@ def _reasoner(ctx) -> tuple[ReasonerSettings, Reasoner]:
     return cfg, ctx.cached(f"reasoner:{cfg.model_dump_json()}", cfg.build)
 
 
-def _seed(state: State) -> int:
-    """The request's ``options.seed`` (a benchmark trial's): it picks a sampling VLM's answers."""
-    return int(state.options.get("seed", 0))
-
-
 def warm(ctx) -> str:
     """Load the backend at worker start; returns its label."""
     cfg, r = _reasoner(ctx)
@@ -51,7 +46,7 @@ def enumerate_objects(ctx, state: State, item: str | None) -> dict:
     if obs.record.objects is not None:  # the client named them (observation.objects)
         return EnumerateOut(names=list(obs.record.objects.names), backend="client").dump()
     _, r = _reasoner(ctx)
-    names = r.enumerate_objects(obs, seed=_seed(state))
+    names = r.enumerate_objects(obs, seed=state.seed)
     return EnumerateOut(names=list(dict.fromkeys(names)), backend=r.objects_label).dump()
 
 
@@ -62,7 +57,7 @@ def list_parts(ctx, state: State, item: str | None) -> dict:
     if given is not None and item in given.parts:  # the client listed them
         return ListPartsOut(parts=list(given.parts[item])).dump()
     _, r = _reasoner(ctx)
-    return ListPartsOut(parts=r.list_parts(obs, item, seed=_seed(state))).dump()
+    return ListPartsOut(parts=r.list_parts(obs, item, seed=state.seed)).dump()
 
 
 def select(ctx, state: State, item: str | None) -> dict:
@@ -88,7 +83,7 @@ def select(ctx, state: State, item: str | None) -> dict:
             {n: parts[n] for n in order},
             rejected,
             task_type=state.request.get("task_type"),
-            seed=_seed(state),
+            seed=state.seed,
         )
     except Exception as exc:
         if not rejected:

@@ -43,7 +43,7 @@ def reconstruct(ctx, state: State, item: str | None) -> dict:
     obs = load_observation(ctx.artifacts, state)
     cfg = ReconstructorSettings()
     recon = _backend(ctx, cfg, state.options.get("reconstructor") or cfg.backend).for_observation(obs)
-    seed = int(state.options.get("seed", 0))
+    seed = state.seed
     rec = recon.reconstruct(obs.rgb, obs.points, obs.mask(name), obs.intrinsics, seed=seed)
     return ReconstructOut(
         object=name,
